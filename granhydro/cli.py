@@ -1,0 +1,25 @@
+"""The ``granhydro`` command: ``granhydro COMMAND --help`` for each command."""
+from __future__ import annotations
+
+import sys
+
+from .cliutil import dispatch
+
+#: Sub-command modules, in the order ``--help`` lists them.
+COMMANDS = [
+    "granhydro.commands.critical",
+    "granhydro.commands.dispersion",
+]
+
+DESCRIPTION = (
+    "granhydro: granular hydrodynamics of inelastic hard spheres (Brey, Dufty & Santos 1997). "
+    "Code units m = sigma = k_B = 1."
+)
+
+
+def main(argv=None) -> int:
+    return dispatch("granhydro", DESCRIPTION, COMMANDS, argv)
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

@@ -1,0 +1,36 @@
+"""Metadata recorded in every output: material, closure, units and scales."""
+from __future__ import annotations
+
+import math
+from typing import Any
+
+#: Code units, written into every output file.
+UNITS = "code units m = sigma = k_B = 1 (time unit sigma*sqrt(m/(k_B*T0)) with T0 the initial temperature)"
+
+
+def run_metadata(alpha: float, phi: float, closure: Any, *, T0: float = 1.0, **extra: Any) -> dict[str, Any]:
+    """The metadata every granhydro/dsmc output records (a flat JSON-able dict).
+
+    Includes alpha, phi, the closure name, the units and the HCS scales at t = 0:
+    the length unit ``l`` (in sigma), ``nu0``, ``zeta_star`` and the Haff time ``t0``.
+    """
+    from .. import __version__
+    from ..hcs import HCS
+
+    h = HCS(alpha=alpha, phi=phi, T0=T0, closure=closure)
+    meta: dict[str, Any] = {
+        "code": "granhydro",
+        "version": __version__,
+        "alpha": float(h.alpha),
+        "phi": float(h.phi),
+        "n": float(h.n),
+        "closure": h.closure.name,
+        "units": UNITS,
+        "T0": float(h.T0),
+        "l_sigma": float(h.l),
+        "nu0": float(h.nu0),
+        "zeta_star": float(h.zeta_star),
+        "t0_haff": float(h.t0) if math.isfinite(h.t0) else "inf",
+    }
+    meta.update(extra)
+    return meta

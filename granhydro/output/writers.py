@@ -1,0 +1,410 @@
+"""Writers on a schedule (HOOMD style): they only READ the state, never change it.
+
+Run-loop order (both granhydro and dsmc)::
+
+    writers = Writers([VTKSeriesWriter(outdir, Schedule(every_scaled_time=1.0)),
+                       DiagnosticsWriter(outdir / "diagnostics.csv", Schedule(every_steps=10), meta=meta),
+                       CheckpointWriter(outdir, Schedule(every_steps=1000), state=sim.checkpoint_state)])
+    if restarting:
+        writers.resume(sim.clock())        # after the state was loaded from the checkpoint
+    else:
+        writers.update(sim.clock(), sim.snapshot, sim.diagnostics)   # step 0: every writer fires (at_start)
+    try:
+        while not done:
+            sim.step()                                             # 1. advance the state
+            writers.update(sim.clock(), sim.snapshot, sim.diagnostics)  # 2. writers that are due read it
+    except (KeyboardInterrupt, SolverError) as exc:                # 3. clean stop: last good state
+        writers.stop(sim.clock(), sim.snapshot, sim.diagnostics, reason="interrupt" / "error")
+        raise
+    else:
+        writers.stop(sim.clock(), sim.snapshot, sim.diagnostics, reason="end")
+
+``clock`` is anything with ``step, time, scaled_time, collisions_per_particle``
+attributes (a :class:`Clock`, or a :class:`Snapshot`).  ``snapshot`` and
+``diagnostics`` are a value or a zero-argument callable; callables are called at
+most once per ``update`` and only when some writer is due (building a Snapshot
+costs a copy of the fields).
+
+``Schedule(every_steps=, every_time=, every_scaled_time=, every_collisions=, at_start=True)``
+fires when any of the given clocks crosses a new multiple of its interval since
+the last call (and at the first call when ``at_start``).  Its state is a
+function of the last clock seen, so ``resume(clock)`` after a restart makes the
+schedule fire exactly where the uninterrupted run would have.
+
+``stop(...)`` makes each writer write the final state once (a VTK snapshot and a
+diagnostics row unless already written at that step, and always a checkpoint
+with the ``reason``), so a run stopped by Ctrl-C or by a solver error keeps its
+last good state.
+"""
+from __future__ import annotations
+
+import csv
+import io
+import math
+import os
+from collections.abc import Callable, Iterable, Mapping
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from .atomic import atomic_write_text
+from .checkpoint import checkpoint_path, list_checkpoints, save_checkpoint
+from .snapshot import Snapshot
+from .vtk import PVDSeries, write_particles, write_snapshot
+
+__all__ = [
+    "Clock",
+    "Schedule",
+    "Writer",
+    "Writers",
+    "VTKSeriesWriter",
+    "DiagnosticsWriter",
+    "CheckpointWriter",
+    "ParticleSeriesWriter",
+    "CLOCK_COLUMNS",
+]
+
+#: The first columns of every diagnostics CSV.
+CLOCK_COLUMNS = ("step", "time", "scaled_time", "collisions_per_particle")
+
+_EPS = 1e-9  # relative slack so that t = 0.3 counts as a multiple of 0.1
+
+
+@dataclass(frozen=True)
+class Clock:
+    """Where a run is: ``step``, physical ``time`` t, HCS ``scaled_time`` s, ``collisions_per_particle``."""
+
+    step: int
+    time: float
+    scaled_time: float = float("nan")
+    collisions_per_particle: float = float("nan")
+
+    @classmethod
+    def of(cls, obj: Any) -> "Clock":
+        if isinstance(obj, Clock):
+            return obj
+        return cls(int(obj.step), float(obj.time), float(getattr(obj, "scaled_time", math.nan)),
+                   float(getattr(obj, "collisions_per_particle", math.nan)))
+
+
+@dataclass(frozen=True)
+class Schedule:
+    """When a writer fires.  Intervals: steps (int), physical time, scaled time s, collisions per particle.
+
+    Any combination may be given; the writer fires when ANY given clock crosses a
+    new multiple of its interval.  ``at_start``: also fire at the first update.
+    ``Schedule()`` with no interval fires only at the start (if ``at_start``) and at stop.
+    """
+
+    every_steps: int | None = None
+    every_time: float | None = None
+    every_scaled_time: float | None = None
+    every_collisions: float | None = None
+    at_start: bool = True
+
+    def __post_init__(self):
+        if self.every_steps is not None and (int(self.every_steps) != self.every_steps or self.every_steps < 1):
+            raise ValueError(f"every_steps = {self.every_steps!r} must be an integer >= 1 (steps)")
+        for name in ("every_time", "every_scaled_time", "every_collisions"):
+            v = getattr(self, name)
+            if v is not None and not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
+                unit = {"every_time": "code time units", "every_scaled_time": "scaled time s",
+                        "every_collisions": "collisions per particle"}[name]
+                raise ValueError(f"{name} = {v!r} must be a finite number > 0 ({unit})")
+
+    def index(self, clock: Any) -> tuple[int, ...]:
+        """The count of completed intervals per given clock (the schedule's state)."""
+        c = Clock.of(clock)
+        out = []
+        if self.every_steps is not None:
+            out.append(c.step // int(self.every_steps))
+        for every, x in ((self.every_time, c.time), (self.every_scaled_time, c.scaled_time),
+                         (self.every_collisions, c.collisions_per_particle)):
+            if every is not None:
+                out.append(math.floor(x / every + _EPS) if math.isfinite(x) else -1)
+        return tuple(out)
+
+
+def _value(src: Any) -> Any:
+    return src() if callable(src) else src
+
+
+class _Lazy:
+    """Evaluate a value-or-callable once, on first use."""
+
+    _unset = object()
+
+    def __init__(self, src: Any):
+        self.src = src
+        self._v = self._unset
+
+    def get(self) -> Any:
+        if self._v is self._unset:
+            self._v = _value(self.src)
+        return self._v
+
+
+class Writer:
+    """Base class: a schedule, ``write`` (subclasses), ``update``, ``resume``, ``stop``."""
+
+    def __init__(self, schedule: Schedule | None):
+        self.schedule = schedule if schedule is not None else Schedule()
+        self._last: tuple[int, ...] | None = None
+        self.last_written_step: int | None = None
+
+    def due(self, clock: Any) -> bool:
+        """True when the schedule fires at ``clock``; advances the schedule's state."""
+        idx = self.schedule.index(clock)
+        if self._last is None:
+            fire = self.schedule.at_start
+        else:
+            fire = any(a > b for a, b in zip(idx, self._last))
+        self._last = idx
+        return fire
+
+    def update(self, clock: Any, snapshot: Any = None, diagnostics: Any = None) -> bool:
+        """Write if due; return whether it wrote."""
+        clock = Clock.of(clock)
+        if not self.due(clock):
+            return False
+        self._write(clock, snapshot, diagnostics)
+        return True
+
+    def _write(self, clock: Clock, snapshot: Any, diagnostics: Any) -> None:
+        snap = snapshot if isinstance(snapshot, _Lazy) else _Lazy(snapshot)
+        diag = diagnostics if isinstance(diagnostics, _Lazy) else _Lazy(diagnostics)
+        self.write(clock, snap, diag)
+        self.last_written_step = clock.step
+
+    def write(self, clock: Clock, snapshot: _Lazy, diagnostics: _Lazy) -> None:  # pragma: no cover - abstract
+        raise NotImplementedError
+
+    def resume(self, clock: Any) -> None:
+        """Continue after a restart at ``clock``: drop output written after it, set the schedule's state."""
+        self._last = self.schedule.index(Clock.of(clock))
+        self.last_written_step = Clock.of(clock).step
+
+    def stop(self, clock: Any, snapshot: Any = None, diagnostics: Any = None, reason: str = "end") -> None:
+        """Write the final state once (unless already written at this step)."""
+        clock = Clock.of(clock)
+        if self.last_written_step != clock.step:
+            self._write(clock, snapshot, diagnostics)
+
+
+class Writers:
+    """A group of writers sharing one (lazily built) snapshot and diagnostics per update."""
+
+    def __init__(self, writers: Iterable[Writer]):
+        self.writers = list(writers)
+
+    def update(self, clock: Any, snapshot: Any = None, diagnostics: Any = None) -> list[Writer]:
+        clock = Clock.of(clock)
+        snap, diag = _Lazy(snapshot), _Lazy(diagnostics)
+        return [w for w in self.writers if w.update(clock, snap, diag)]
+
+    def resume(self, clock: Any) -> None:
+        for w in self.writers:
+            w.resume(clock)
+
+    def stop(self, clock: Any, snapshot: Any = None, diagnostics: Any = None, reason: str = "end") -> None:
+        clock = Clock.of(clock)
+        snap, diag = _Lazy(snapshot), _Lazy(diagnostics)
+        for w in self.writers:
+            w.stop(clock, snap, diag, reason=reason)
+
+    def __iter__(self):
+        return iter(self.writers)
+
+
+class VTKSeriesWriter(Writer):
+    """``OUTDIR/<prefix>_<step:09d>.vtr`` per snapshot plus ``OUTDIR/<prefix>.pvd`` (and ``_scaled.pvd``)."""
+
+    def __init__(self, outdir: str | os.PathLike, schedule: Schedule | None = None, prefix: str = "fields"):
+        super().__init__(schedule)
+        self.outdir = Path(outdir)
+        self.prefix = prefix
+        self.series = PVDSeries(self.outdir / f"{prefix}.pvd")
+
+    def file_for(self, step: int) -> Path:
+        return self.outdir / f"{self.prefix}_{int(step):09d}.vtr"
+
+    def write(self, clock: Clock, snapshot: _Lazy, diagnostics: _Lazy) -> None:
+        snap = snapshot.get()
+        if not isinstance(snap, Snapshot):
+            raise TypeError(f"VTKSeriesWriter needs a Snapshot, got {type(snap).__name__}")
+        p = write_snapshot(self.file_for(snap.step), snap)
+        self.series.add(p.name, snap.time, snap.scaled_time, step=snap.step,
+                        collisions_per_particle=snap.collisions_per_particle)
+
+    def resume(self, clock: Any) -> None:
+        super().resume(clock)
+        self.series = PVDSeries(self.series.path)
+        for e in self.series.truncate_after(Clock.of(clock).step):
+            (self.outdir / e.file).unlink(missing_ok=True)
+
+
+def _fmt(x: Any) -> str:
+    if isinstance(x, (bool, np.bool_)):
+        return str(int(x))
+    if isinstance(x, (int, np.integer)):
+        return str(int(x))
+    if isinstance(x, (float, np.floating)):
+        return repr(float(x))
+    if isinstance(x, np.ndarray) and x.ndim == 0:
+        return _fmt(x.item())
+    return str(x)
+
+
+class DiagnosticsWriter(Writer):
+    """Rows of scalar diagnostics appended to a CSV (``# key = value`` metadata header, then a header row).
+
+    Columns: ``step, time, scaled_time, collisions_per_particle`` then the keys
+    of the diagnostics dict in the order of the first row (e.g. ``mass,
+    momentum_x, energy, T_mean, n_min, n_max, flow_kinetic_energy,
+    mode_amplitude``).  A later row may not add keys (error); a missing key is
+    written as ``nan``.  Each row is flushed; floats are written with ``repr``
+    (exact round trip).  ``meta``: the metadata header (``run_metadata``); when
+    omitted, the snapshot's ``field_data`` is used.  Read with ``read_csv``.
+    """
+
+    def __init__(self, path: str | os.PathLike, schedule: Schedule | None = None,
+                 meta: Mapping[str, Any] | None = None):
+        super().__init__(schedule)
+        self.path = Path(path)
+        self.meta = dict(meta) if meta is not None else None
+        self.columns: list[str] | None = None
+
+    def write(self, clock: Clock, snapshot: _Lazy, diagnostics: _Lazy) -> None:
+        d = dict(diagnostics.get() or {})
+        row = {"step": clock.step, "time": clock.time, "scaled_time": clock.scaled_time,
+               "collisions_per_particle": clock.collisions_per_particle}
+        for k, v in d.items():
+            if k not in CLOCK_COLUMNS:
+                row[k] = v
+        if self.columns is None:
+            self.columns = list(row)
+            meta = self.meta
+            if meta is None:
+                snap = snapshot.get()
+                meta = dict(snap.field_data) if isinstance(snap, Snapshot) else {}
+            buf = io.StringIO()
+            for k, v in meta.items():
+                buf.write(f"# {k} = {v}\n")
+            csv.writer(buf, lineterminator="\n").writerow(self.columns)
+            atomic_write_text(self.path, buf.getvalue())
+        extra = [k for k in row if k not in self.columns]
+        if extra:
+            raise ValueError(f"diagnostics {extra} are not among the columns of {self.path} ({self.columns})")
+        buf = io.StringIO()
+        csv.writer(buf, lineterminator="\n").writerow([_fmt(row.get(k, math.nan)) for k in self.columns])
+        with open(self.path, "a", encoding="utf-8") as fh:
+            fh.write(buf.getvalue())
+            fh.flush()
+
+    def resume(self, clock: Any) -> None:
+        """Keep the header and the rows with ``step <= clock.step`` (a torn last line is dropped)."""
+        super().resume(clock)
+        step = Clock.of(clock).step
+        if not self.path.exists():
+            return
+        text = self.path.read_text(encoding="utf-8")
+        head, body, columns = [], [], None
+        for line in text.splitlines(keepends=True):
+            if columns is None:
+                head.append(line)
+                if not line.startswith("#"):
+                    columns = next(csv.reader([line]))
+                continue
+            if not line.endswith("\n"):
+                break  # torn last line of an interrupted run
+            fields = next(csv.reader([line]), [])
+            if len(fields) != len(columns):
+                continue
+            try:
+                if int(fields[0]) > step:
+                    continue
+            except ValueError:
+                continue
+            body.append(line)
+        if columns is None:
+            return
+        self.columns = columns
+        atomic_write_text(self.path, "".join(head + body))
+
+
+class CheckpointWriter(Writer):
+    """Checkpoints ``OUTDIR/checkpoints/checkpoint_<step:09d>.npz`` on a schedule and at every stop.
+
+    ``state``: a zero-argument callable returning ``(arrays, meta)`` for
+    :func:`~granhydro.output.checkpoint.save_checkpoint` (meta must hold ``code``
+    and ``case_text``; the clock fields and ``reason`` are filled in here).
+    ``keep``: how many most recent checkpoints to keep (older ones are removed
+    after a new one is safely written); ``None`` keeps all.
+    """
+
+    def __init__(self, outdir: str | os.PathLike, schedule: Schedule | None = None, *,
+                 state: Callable[[], tuple[Mapping[str, np.ndarray], Mapping[str, Any]]], keep: int | None = 2):
+        super().__init__(schedule if schedule is not None else Schedule(at_start=False))
+        if keep is not None and keep < 1:
+            raise ValueError(f"keep = {keep} must be >= 1 checkpoints (or None to keep all)")
+        self.outdir = Path(outdir)
+        self.state = state
+        self.keep = keep
+        self.last_path: Path | None = None
+
+    def write(self, clock: Clock, snapshot: _Lazy, diagnostics: _Lazy, reason: str = "interval") -> None:
+        arrays, meta = self.state()
+        meta = dict(meta)
+        meta.update(step=clock.step, time=clock.time, scaled_time=clock.scaled_time,
+                    collisions_per_particle=clock.collisions_per_particle, reason=reason)
+        self.last_path = save_checkpoint(checkpoint_path(self.outdir, clock.step), arrays, meta)
+        if self.keep is not None:
+            for _, p in list_checkpoints(self.outdir)[: -self.keep]:
+                p.unlink(missing_ok=True)
+
+    def stop(self, clock: Any, snapshot: Any = None, diagnostics: Any = None, reason: str = "end") -> None:
+        clock = Clock.of(clock)
+        if self.last_written_step == clock.step and self.last_path is not None and reason == "end":
+            return
+        self.write(clock, _Lazy(snapshot), _Lazy(diagnostics), reason=reason)
+        self.last_written_step = clock.step
+
+
+class ParticleSeriesWriter(Writer):
+    """dsmc particle snapshots ``OUTDIR/<prefix>_<step:09d>.vtu`` plus ``<prefix>.pvd`` (off unless created).
+
+    ``particles``: zero-argument callable returning ``(positions, velocities)``
+    or ``(positions, velocities, point_data)``, each ``(N, 3)`` (point_data a dict).
+    The snapshot's field_data (when a snapshot is given) is copied into each file.
+    """
+
+    def __init__(self, outdir: str | os.PathLike, schedule: Schedule | None = None, *,
+                 particles: Callable[[], tuple], prefix: str = "particles"):
+        super().__init__(schedule)
+        self.outdir = Path(outdir)
+        self.prefix = prefix
+        self.particles = particles
+        self.series = PVDSeries(self.outdir / f"{prefix}.pvd")
+
+    def file_for(self, step: int) -> Path:
+        return self.outdir / f"{self.prefix}_{int(step):09d}.vtu"
+
+    def write(self, clock: Clock, snapshot: _Lazy, diagnostics: _Lazy) -> None:
+        got = self.particles()
+        x, v = got[0], got[1]
+        point_data = got[2] if len(got) > 2 else None
+        snap = snapshot.get()
+        fd = dict(snap.field_data) if isinstance(snap, Snapshot) else {}
+        fd.update(time=clock.time, scaled_time=clock.scaled_time, step=clock.step,
+                  collisions_per_particle=clock.collisions_per_particle)
+        p = write_particles(self.file_for(clock.step), x, v, field_data=fd, point_data=point_data)
+        self.series.add(p.name, clock.time, clock.scaled_time, step=clock.step,
+                        collisions_per_particle=clock.collisions_per_particle)
+
+    def resume(self, clock: Any) -> None:
+        super().resume(clock)
+        self.series = PVDSeries(self.series.path)
+        for e in self.series.truncate_after(Clock.of(clock).step):
+            (self.outdir / e.file).unlink(missing_ok=True)

@@ -22,6 +22,7 @@ from .checkpoint import (  # noqa: E402
     case_hash,
     latest_checkpoint,
     load_checkpoint,
+    load_restart,
     prepare_outdir,
     rng_from_state,
     rng_state,
@@ -39,7 +40,7 @@ from .writers import (  # noqa: E402
 )
 
 __all__ += [
-    "CheckpointError", "OutdirInUse", "case_hash", "latest_checkpoint", "load_checkpoint", "prepare_outdir",
+    "CheckpointError", "OutdirInUse", "case_hash", "latest_checkpoint", "load_checkpoint", "load_restart", "prepare_outdir",
     "rng_from_state", "rng_state", "save_checkpoint", "PVDSeries", "write_particles", "write_snapshot",
     "CheckpointWriter", "Clock", "DiagnosticsWriter", "ParticleSeriesWriter", "Schedule", "VTKSeriesWriter",
     "Writers",

@@ -28,6 +28,11 @@ API
     only the file names granhydro writes) or ``restart`` (which requires the
     same case).
 
+``load_restart(outdir, *, code, case_text=None) -> (arrays, meta, path)``
+    What ``run --restart OUTDIR`` calls: checks ``OUTDIR/run.json`` (same code;
+    same case when ``case_text`` is given), loads the latest checkpoint and
+    returns it; ``meta["case_text"]`` is the resolved case to rebuild the scene.
+
 ``rng_state(rng)`` / ``rng_from_state(state)``: a numpy Generator to/from a JSON-able dict.
 """
 from __future__ import annotations
@@ -58,6 +63,7 @@ __all__ = [
     "latest_checkpoint",
     "prepare_outdir",
     "read_run_info",
+    "load_restart",
     "rng_state",
     "rng_from_state",
     "versions_compatible",
@@ -317,3 +323,36 @@ def prepare_outdir(
     atomic_write_text(outdir / CASE_COPY, case_text)
     atomic_write_text(outdir / RUN_INFO, json.dumps(info, indent=2, sort_keys=True) + "\n")
     return outdir
+
+
+def load_restart(
+    outdir: str | os.PathLike, *, code: str, case_text: str | None = None
+) -> tuple[dict[str, np.ndarray], dict[str, Any], Path]:
+    """Find and load the checkpoint to continue the run in ``outdir`` (``--restart OUTDIR``).
+
+    Refuses (``CheckpointError``) a folder without a run or without a checkpoint,
+    a run of the other code, and, when ``case_text`` is given, a different case.
+    Returns ``(arrays, meta, checkpoint path)``.
+    """
+    outdir = Path(outdir)
+    if not outdir.is_dir():
+        raise CheckpointError(f"--restart {outdir}: no such output folder")
+    info = read_run_info(outdir)
+    if info is None:
+        raise CheckpointError(f"--restart {outdir}: the folder holds no run ({RUN_INFO} missing)")
+    if info.get("code") != code:
+        raise CheckpointError(f"--restart {outdir}: a {info.get('code')!r} run, not a {code!r} run")
+    expect = info.get("case_sha256")
+    if case_text is not None:
+        h = case_hash(case_text)
+        if expect is not None and h != expect:
+            raise CheckpointError(
+                f"--restart {outdir}: the folder holds a run of a different case (case sha256 {expect[:12]}..., "
+                f"this case {h[:12]}...)"
+            )
+        expect = h
+    p = latest_checkpoint(outdir, expect_case_hash=expect, expect_code=code)
+    if p is None:
+        raise CheckpointError(f"--restart {outdir}: no checkpoint in {outdir / CHECKPOINT_DIR}")
+    arrays, meta = load_checkpoint(p, expect_case_hash=expect, expect_code=code)
+    return arrays, meta, p

@@ -81,6 +81,11 @@ class Clock:
     scaled_time: float = float("nan")
     collisions_per_particle: float = float("nan")
 
+    def __post_init__(self):
+        object.__setattr__(self, "step", int(self.step))
+        for k in ("time", "scaled_time", "collisions_per_particle"):
+            object.__setattr__(self, k, float(getattr(self, k)))
+
     @classmethod
     def of(cls, obj: Any) -> "Clock":
         if isinstance(obj, Clock):

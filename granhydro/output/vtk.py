@@ -151,6 +151,10 @@ def write_snapshot(path: str | os.PathLike, snap: Snapshot) -> Path:
     for c, L in zip(coords, L3):
         c[-1] = L  # exact box side
     grid = pv.RectilinearGrid(*coords)
+    # name the coordinate arrays (VTK would name them after a memory address: files must be reproducible)
+    grid.GetXCoordinates().SetName("x")
+    grid.GetYCoordinates().SetName("y")
+    grid.GetZCoordinates().SetName("z")
     for name, a in snap.cell_data.items():
         grid.cell_data[name] = to_vtk_cell_array(name, a, tuple(snap.shape))
     for name, v in snapshot_field_data(snap).items():

@@ -6,7 +6,7 @@ Run-loop order (both granhydro and dsmc)::
                        DiagnosticsWriter(outdir / "diagnostics.csv", Schedule(every_steps=10), meta=meta),
                        CheckpointWriter(outdir, Schedule(every_steps=1000), state=sim.checkpoint_state)])
     if restarting:
-        writers.resume(sim.clock())        # after the state was loaded from the checkpoint
+        writers.resume(meta)               # the checkpoint's meta, after the state was loaded from it
     else:
         writers.update(sim.clock(), sim.snapshot, sim.diagnostics)   # step 0: every writer fires (at_start)
     try:
@@ -151,23 +151,50 @@ class _Lazy:
         return self._v
 
 
+def _restart_point(point: Any, previous: Any = None) -> tuple[Clock, Clock | None]:
+    """``(clock, previous clock)`` from a checkpoint meta dict or a clock."""
+    if isinstance(point, Mapping):
+        c = Clock(point["step"], point["time"], point.get("scaled_time", math.nan),
+                  point.get("collisions_per_particle", math.nan))
+        prev = point.get("previous_clock") if previous is None else previous
+    else:
+        c, prev = Clock.of(point), previous
+    if prev is not None and not isinstance(prev, Clock):
+        prev = Clock(*prev) if isinstance(prev, (list, tuple)) else Clock.of(prev)
+    return c, prev
+
+
 class Writer:
     """Base class: a schedule, ``write`` (subclasses), ``update``, ``resume``, ``stop``."""
 
     def __init__(self, schedule: Schedule | None):
         self.schedule = schedule if schedule is not None else Schedule()
         self._last: tuple[int, ...] | None = None
+        self._clock: Clock | None = None  # the last clock seen
+        self._prev_clock: Clock | None = None  # the clock of the update before it
         self.last_written_step: int | None = None
+
+    def _see(self, clock: Clock) -> None:
+        if self._clock is None or clock.step != self._clock.step:
+            self._prev_clock, self._clock = self._clock, clock
 
     def due(self, clock: Any) -> bool:
         """True when the schedule fires at ``clock``; advances the schedule's state."""
+        clock = Clock.of(clock)
         idx = self.schedule.index(clock)
         if self._last is None:
             fire = self.schedule.at_start
         else:
             fire = any(a > b for a, b in zip(idx, self._last))
         self._last = idx
+        self._see(clock)
         return fire
+
+    def scheduled_at(self, clock: Clock, previous: Clock | None) -> bool:
+        """Whether the schedule fired at ``clock`` coming from ``previous`` (``None``: the first update)."""
+        if previous is None:
+            return self.schedule.at_start if clock.step == 0 else True
+        return any(a > b for a, b in zip(self.schedule.index(clock), self.schedule.index(previous)))
 
     def update(self, clock: Any, snapshot: Any = None, diagnostics: Any = None) -> bool:
         """Write if due; return whether it wrote."""
@@ -186,14 +213,25 @@ class Writer:
     def write(self, clock: Clock, snapshot: _Lazy, diagnostics: _Lazy) -> None:  # pragma: no cover - abstract
         raise NotImplementedError
 
-    def resume(self, clock: Any) -> None:
-        """Continue after a restart at ``clock``: drop output written after it, set the schedule's state."""
-        self._last = self.schedule.index(Clock.of(clock))
-        self.last_written_step = Clock.of(clock).step
+    def resume(self, point: Any, previous: Any = None) -> int:
+        """Continue after a restart: set the schedule's state; return the last step whose output to keep.
+
+        ``point``: the checkpoint's meta dict (preferred: it holds ``previous_clock``)
+        or a clock.  Output written after the restart step is dropped by the
+        subclasses, and so is output AT the restart step that the schedule did not
+        ask for (written by a stop), so a split run's files equal an uninterrupted run's.
+        """
+        clock, prev = _restart_point(point, previous)
+        self._last = self.schedule.index(clock)
+        self._clock, self._prev_clock = clock, prev
+        keep = self.scheduled_at(clock, prev)
+        self.last_written_step = clock.step if keep else None
+        return clock.step if keep else clock.step - 1
 
     def stop(self, clock: Any, snapshot: Any = None, diagnostics: Any = None, reason: str = "end") -> None:
         """Write the final state once (unless already written at this step)."""
         clock = Clock.of(clock)
+        self._see(clock)
         if self.last_written_step != clock.step:
             self._write(clock, snapshot, diagnostics)
 
@@ -209,9 +247,10 @@ class Writers:
         snap, diag = _Lazy(snapshot), _Lazy(diagnostics)
         return [w for w in self.writers if w.update(clock, snap, diag)]
 
-    def resume(self, clock: Any) -> None:
+    def resume(self, point: Any, previous: Any = None) -> None:
+        """After a restart: ``point`` is the checkpoint's meta dict (or a clock); see :meth:`Writer.resume`."""
         for w in self.writers:
-            w.resume(clock)
+            w.resume(point, previous)
 
     def stop(self, clock: Any, snapshot: Any = None, diagnostics: Any = None, reason: str = "end") -> None:
         clock = Clock.of(clock)
@@ -243,11 +282,12 @@ class VTKSeriesWriter(Writer):
         self.series.add(p.name, snap.time, snap.scaled_time, step=snap.step,
                         collisions_per_particle=snap.collisions_per_particle)
 
-    def resume(self, clock: Any) -> None:
-        super().resume(clock)
+    def resume(self, point: Any, previous: Any = None) -> int:
+        keep = super().resume(point, previous)
         self.series = PVDSeries(self.series.path)
-        for e in self.series.truncate_after(Clock.of(clock).step):
+        for e in self.series.truncate_after(keep):
             (self.outdir / e.file).unlink(missing_ok=True)
+        return keep
 
 
 def _fmt(x: Any) -> str:
@@ -308,12 +348,11 @@ class DiagnosticsWriter(Writer):
             fh.write(buf.getvalue())
             fh.flush()
 
-    def resume(self, clock: Any) -> None:
-        """Keep the header and the rows with ``step <= clock.step`` (a torn last line is dropped)."""
-        super().resume(clock)
-        step = Clock.of(clock).step
+    def resume(self, point: Any, previous: Any = None) -> int:
+        """Keep the header and the rows up to the restart step (a torn last line is dropped)."""
+        step = keep = super().resume(point, previous)
         if not self.path.exists():
-            return
+            return keep
         text = self.path.read_text(encoding="utf-8")
         head, body, columns = [], [], None
         for line in text.splitlines(keepends=True):
@@ -334,9 +373,10 @@ class DiagnosticsWriter(Writer):
                 continue
             body.append(line)
         if columns is None:
-            return
+            return keep
         self.columns = columns
         atomic_write_text(self.path, "".join(head + body))
+        return keep
 
 
 class CheckpointWriter(Writer):
@@ -362,16 +402,30 @@ class CheckpointWriter(Writer):
     def write(self, clock: Clock, snapshot: _Lazy, diagnostics: _Lazy, reason: str = "interval") -> None:
         arrays, meta = self.state()
         meta = dict(meta)
+        prev = self._prev_clock if (self._clock is not None and self._clock.step == clock.step) else self._clock
         meta.update(step=clock.step, time=clock.time, scaled_time=clock.scaled_time,
-                    collisions_per_particle=clock.collisions_per_particle, reason=reason)
+                    collisions_per_particle=clock.collisions_per_particle, reason=reason,
+                    previous_clock=None if prev is None else [prev.step, prev.time, prev.scaled_time,
+                                                              prev.collisions_per_particle])
         self.last_path = save_checkpoint(checkpoint_path(self.outdir, clock.step), arrays, meta)
         if self.keep is not None:
             for _, p in list_checkpoints(self.outdir)[: -self.keep]:
                 p.unlink(missing_ok=True)
 
+    def resume(self, point: Any, previous: Any = None) -> int:
+        """Set the schedule's state; remove checkpoints after the restart step (a later, damaged one)."""
+        clock, _ = _restart_point(point, previous)
+        super().resume(point, previous)
+        self.last_written_step = clock.step  # the checkpoint we restart from
+        for step, p in list_checkpoints(self.outdir):
+            if step > clock.step:
+                p.unlink(missing_ok=True)
+        return clock.step
+
     def stop(self, clock: Any, snapshot: Any = None, diagnostics: Any = None, reason: str = "end") -> None:
         clock = Clock.of(clock)
-        if self.last_written_step == clock.step and self.last_path is not None and reason == "end":
+        self._see(clock)
+        if self.last_written_step == clock.step and reason == "end":
             return
         self.write(clock, _Lazy(snapshot), _Lazy(diagnostics), reason=reason)
         self.last_written_step = clock.step
@@ -408,8 +462,9 @@ class ParticleSeriesWriter(Writer):
         self.series.add(p.name, clock.time, clock.scaled_time, step=clock.step,
                         collisions_per_particle=clock.collisions_per_particle)
 
-    def resume(self, clock: Any) -> None:
-        super().resume(clock)
+    def resume(self, point: Any, previous: Any = None) -> int:
+        keep = super().resume(point, previous)
         self.series = PVDSeries(self.series.path)
-        for e in self.series.truncate_after(Clock.of(clock).step):
+        for e in self.series.truncate_after(keep):
             (self.outdir / e.file).unlink(missing_ok=True)
+        return keep

@@ -11,7 +11,7 @@ vtk = pytest.importorskip("vtk")
 from vtk.util.numpy_support import vtk_to_numpy  # noqa: E402
 
 from granhydro.output import PVDSeries, Snapshot, run_metadata, write_particles, write_snapshot  # noqa: E402
-from granhydro.output.vtk import padded_geometry  # noqa: E402
+from granhydro.output.vtk import grid_coordinates  # noqa: E402
 
 META = run_metadata(0.8, 0.2, "carnahan_starling")
 
@@ -70,9 +70,16 @@ def test_snapshot_round_trip_bit_for_bit(tmp_path, shape, lengths):
         snap = Snapshot(3, 1.0, 2.0, 0.5, (), (), {"T": np.array(0.25)}, dict(META))
     p = write_snapshot(tmp_path / "s.vtr", snap)
     g = read_vtr(p)
-    L3, n3 = padded_geometry(lengths, shape)
-    assert g.GetDimensions() == tuple(nc + 1 for nc in n3)
-    assert g.GetBounds() == (0.0, L3[0], 0.0, L3[1], 0.0, L3[2])
+    edges = grid_coordinates(lengths, shape)
+    assert g.GetDimensions() == tuple(len(c) for c in edges)
+    assert g.GetNumberOfCells() == int(np.prod(shape))
+    assert g.GetBounds() == tuple(x for c in edges for x in (c[0], c[-1]))
+    assert g.GetBounds()[1::2][: len(shape)] == tuple(lengths)
+    if len(shape) < 3:
+        assert g.GetBounds()[4:] == (0.0, 0.0)  # flat in z
+    for d, name in enumerate(("x", "y", "z")):  # coordinates exactly the cell edges
+        c = vtk_to_numpy(getattr(g, f"Get{name.upper()}Coordinates")())
+        assert c.tobytes() == grid_coordinates(lengths, shape)[d].tobytes()
     got = cell_arrays(g)
     assert set(got) == set(snap.cell_data)
     for name, a in snap.cell_data.items():
@@ -116,13 +123,17 @@ def test_vector_components_and_cell_order_against_cell_centres(tmp_path):
 
 
 def test_padding_of_1d_and_2d_boxes():
-    assert padded_geometry((21.0,), (7,)) == ((21.0, 21.0, 21.0), (7, 1, 1))
-    assert padded_geometry((12.0, 7.5), (6, 5)) == ((12.0, 7.5, 12.0), (6, 5, 1))
-    assert padded_geometry((), ()) == ((1.0, 1.0, 1.0), (1, 1, 1))
+    def edges(lengths, shape):
+        return [c.tolist() for c in grid_coordinates(lengths, shape)]
+
+    assert edges((21.0,), (3,)) == [[0.0, 7.0, 14.0, 21.0], [0.0, 21.0], [0.0]]
+    assert edges((12.0, 7.5), (2, 3)) == [[0.0, 6.0, 12.0], [0.0, 2.5, 5.0, 7.5], [0.0]]
+    assert edges((), ()) == [[0.0, 1.0], [0.0, 1.0], [0.0]]
+    assert edges((3.0, 2.0, 1.0), (1, 1, 1)) == [[0.0, 3.0], [0.0, 2.0], [0.0, 1.0]]
     with pytest.raises(ValueError, match="lengths\\[0\\]"):
-        padded_geometry((-1.0,), (3,))
+        grid_coordinates((-1.0,), (3,))
     with pytest.raises(ValueError, match="shape\\[1\\]"):
-        padded_geometry((1.0, 1.0), (3, 0))
+        grid_coordinates((1.0, 1.0), (3, 0))
 
 
 def test_bad_snapshots_are_refused_before_writing(tmp_path):

@@ -5,10 +5,11 @@ API
 ``write_snapshot(path, snap) -> Path``
     Write a :class:`~granhydro.output.snapshot.Snapshot` as a VTK XML rectilinear
     grid (``.vtr``, written by pyvista/VTK, atomically).  The periodic box
-    ``[0, L_x] x [0, L_y] x [0, L_z]`` (sigma) is always a 3D grid: a 1D or 2D box
-    gets ONE cell in each missing direction, of thickness equal to the largest
-    resolved box side (1 sigma for a homogeneous scene), so ParaView shows it at
-    once from its default camera.  Cell arrays are written exactly as given
+    ``[0, L_x] x [0, L_y] x [0, L_z]`` (sigma) is a grid with one layer of cells in
+    each missing direction: a 2D box is a flat grid at z = 0; a 1D box also gets
+    one cell in y of thickness the largest resolved side (1 sigma for a
+    homogeneous scene).  Flat structured data is what ParaView shows at once as
+    a coloured surface (a 3D box opens as an outline: use a slice).  Cell arrays are written exactly as given
     (float64 stays float64, bit for bit); a ``shape + (3,)`` array becomes a
     3-component vector.  Field data = ``snap.field_data`` plus ``time``,
     ``scaled_time``, ``step``, ``collisions_per_particle``, ``dimension``,
@@ -47,7 +48,7 @@ import numpy as np
 from .atomic import atomic_path, atomic_write_text
 from .snapshot import Snapshot
 
-__all__ = ["write_snapshot", "PVDSeries", "PVDEntry", "write_particles", "padded_geometry", "to_vtk_cell_array"]
+__all__ = ["write_snapshot", "PVDSeries", "PVDEntry", "write_particles", "grid_coordinates", "to_vtk_cell_array"]
 
 
 #: Field data every snapshot must carry (``run_metadata`` provides them).
@@ -60,11 +61,14 @@ def _version() -> str:
     return __version__
 
 
-def padded_geometry(lengths, shape) -> tuple[tuple[float, float, float], tuple[int, int, int]]:
-    """Box sides and cell counts in 3D: missing directions get 1 cell of the largest resolved side.
+def grid_coordinates(lengths, shape) -> list[np.ndarray]:
+    """Cell-edge coordinates (x, y, z) in sigma of the VTK grid for a box.
 
-    ``lengths`` in sigma, ``shape`` cells per resolved direction.  A homogeneous
-    scene (no resolved direction) becomes one 1 x 1 x 1 sigma cell.
+    Resolved directions: ``linspace(0, L, N + 1)``.  A box of dimension < 3 is a
+    FLAT grid in z (one layer of cells, z = 0), and a 1D box or a homogeneous
+    scene gets one cell in each other missing direction, of thickness the largest
+    resolved side (1 sigma when there is none).  ParaView shows structured data
+    with a flat extent as a coloured surface at once (3D boxes open as an outline).
     """
     lengths = tuple(float(x) for x in lengths)
     shape = tuple(int(x) for x in shape)
@@ -78,9 +82,17 @@ def padded_geometry(lengths, shape) -> tuple[tuple[float, float, float], tuple[i
         if nc < 1:
             raise ValueError(f"shape[{i}] = {nc} must be >= 1 cell")
     pad = max(lengths) if lengths else 1.0
-    L3 = lengths + (pad,) * (3 - len(lengths))
-    n3 = shape + (1,) * (3 - len(shape))
-    return L3, n3
+    coords = []
+    for d in range(3):
+        if d < len(shape):
+            c = np.linspace(0.0, lengths[d], shape[d] + 1)
+            c[-1] = lengths[d]  # exact box side
+        elif d == 2:
+            c = np.zeros(1)
+        else:
+            c = np.array([0.0, pad])
+        coords.append(c)
+    return coords
 
 
 def to_vtk_cell_array(name: str, a: Any, shape: tuple[int, ...]) -> np.ndarray:
@@ -146,10 +158,7 @@ def write_snapshot(path: str | os.PathLike, snap: Snapshot) -> Path:
     if missing:
         raise ValueError(f"snapshot field_data lacks {missing}: every output records {list(REQUIRED_FIELD_DATA)} "
                          "(build it with granhydro.output.run_metadata)")
-    L3, n3 = padded_geometry(snap.lengths, snap.shape)
-    coords = [np.linspace(0.0, L, nc + 1) for L, nc in zip(L3, n3)]
-    for c, L in zip(coords, L3):
-        c[-1] = L  # exact box side
+    coords = grid_coordinates(snap.lengths, snap.shape)
     grid = pv.RectilinearGrid(*coords)
     # name the coordinate arrays (VTK would name them after a memory address: files must be reproducible)
     grid.GetXCoordinates().SetName("x")

@@ -9,6 +9,8 @@ from .cliutil import dispatch
 COMMANDS = [
     "granhydro.commands.critical",
     "granhydro.commands.dispersion",
+    "granhydro.commands.plot",
+    "granhydro.commands.render",
 ]
 
 DESCRIPTION = (

@@ -1,0 +1,111 @@
+"""``granhydro render OUTDIR``: an offscreen pyvista picture of one field of one snapshot.
+
+Picks a snapshot of ``OUTDIR/fields.pvd`` (``--time last``, or the one nearest to
+``--time T``, physical time, or scaled time with ``--scaled``), colours the cells by
+``--field`` (default ``phi``; a vector is shown by its magnitude) and saves
+``OUTDIR/render_<field>_<step>.png`` (or ``--out FILE.png``).  Rendering is
+offscreen (VTK's EGL or OSMesa path when there is no display).
+"""
+from __future__ import annotations
+
+import math
+import os
+from pathlib import Path
+
+from ..cliutil import UsageError
+
+
+def add_parser(sub):
+    p = sub.add_parser("render", help="offscreen picture (PNG) of one field of a snapshot (pyvista)",
+                       description=__doc__.split("\n\n")[0])
+    p.add_argument("outdir", metavar="OUTDIR", help="a run's output folder (holds fields.pvd)")
+    p.add_argument("--field", default="phi", help="cell array to show (default phi; vectors by magnitude)")
+    p.add_argument("--time", default="last", metavar="last|T",
+                   help="snapshot: 'last' (default) or the one nearest to time T (code units; see --scaled)")
+    p.add_argument("--scaled", action="store_true", help="read --time T as the HCS scaled time s")
+    p.add_argument("--series", default="fields", help="series name: OUTDIR/<series>.pvd (default fields)")
+    p.add_argument("--out", metavar="FILE.png", default=None, help="picture path (default OUTDIR/render_<field>_<step>.png)")
+    p.add_argument("--size", default="1000x800", metavar="WxH", help="picture size in pixels (default 1000x800)")
+    p.set_defaults(func=run)
+    return p
+
+
+def _parse_size(text: str) -> tuple[int, int]:
+    try:
+        w, h = (int(x) for x in text.lower().split("x"))
+    except ValueError:
+        raise UsageError(f"--size {text!r} must be WIDTHxHEIGHT in pixels, e.g. 1000x800") from None
+    if not (16 <= w <= 8000 and 16 <= h <= 8000):
+        raise UsageError(f"--size {text!r}: width and height must be in 16..8000 pixels")
+    return w, h
+
+
+def choose_entry(entries, when: str, scaled: bool):
+    """The ``PVDEntry`` for ``--time`` (``last`` or a number: nearest time / scaled time)."""
+    if not entries:
+        raise UsageError("the series holds no snapshot yet")
+    if when == "last":
+        return entries[-1]
+    try:
+        T = float(when)
+    except ValueError:
+        raise UsageError(f"--time {when!r} must be 'last' or a number (time in code units)") from None
+    if not math.isfinite(T):
+        raise UsageError(f"--time {when!r} must be finite")
+    key = (lambda e: e.scaled_time) if scaled else (lambda e: e.time)
+    return min(entries, key=lambda e: (abs(key(e) - T), e.step))
+
+
+def render(vtr: Path, field: str, png: Path, size=(1000, 800), title: str | None = None) -> Path:
+    """Render the cell array ``field`` of ``vtr`` offscreen to ``png`` (atomic); return ``png``."""
+    if not os.environ.get("DISPLAY"):
+        os.environ.setdefault("VTK_DEFAULT_OPENGL_WINDOW", "vtkEGLRenderWindow")
+    import pyvista as pv
+
+    from ..output import atomic_path
+
+    pv.OFF_SCREEN = True
+    grid = pv.read(vtr)
+    if field not in grid.cell_data:
+        raise UsageError(f"--field {field!r} is not in {vtr.name}; cell arrays: {', '.join(grid.cell_data.keys())}")
+    flat = grid.bounds[5] - grid.bounds[4] == 0.0
+    plotter = pv.Plotter(off_screen=True, window_size=list(size))
+    plotter.set_background("white")
+    mesh = grid if flat else grid.slice_orthogonal()
+    plotter.add_mesh(mesh, scalars=field, preference="cell", cmap="viridis", show_edges=False,
+                     scalar_bar_args={"title": field, "color": "black"})
+    if not flat:
+        plotter.add_mesh(grid.outline(), color="black")
+    if title:
+        plotter.add_text(title, font_size=10, color="black")
+    if flat:
+        plotter.view_xy()
+    else:
+        plotter.view_isometric()
+    with atomic_path(png) as tmp:
+        plotter.screenshot(str(tmp))
+    plotter.close()
+    return png
+
+
+def run(args) -> int:
+    from ..output import PVDSeries
+
+    outdir = Path(args.outdir)
+    pvd = outdir / f"{args.series}.pvd"
+    if not outdir.is_dir():
+        raise UsageError(f"OUTDIR {str(outdir)!r} is not a folder")
+    if not pvd.is_file():
+        raise UsageError(f"{pvd} not found: OUTDIR must be a run's output folder with a VTK series")
+    size = _parse_size(args.size)
+    if args.out is not None and not str(args.out).endswith(".png"):
+        raise UsageError(f"--out {args.out!r} must end in .png")
+    entry = choose_entry(PVDSeries.read(pvd), args.time, args.scaled)
+    vtr = outdir / entry.file
+    if not vtr.is_file():
+        raise UsageError(f"{vtr} listed in {pvd.name} is missing")
+    png = Path(args.out) if args.out else outdir / f"render_{args.field}_{entry.step:09d}.png"
+    title = f"{args.field}   step {entry.step}   t = {entry.time:.6g}   s = {entry.scaled_time:.6g}"
+    render(vtr, args.field, png, size, title)
+    print(png)
+    return 0

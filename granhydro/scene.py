@@ -1,0 +1,442 @@
+"""Scenes: the TOML case files that describe one run, loaded into frozen dataclasses.
+
+A scene file has the sections below.  ``material``, ``domain``, ``initial``, ``stop`` and
+``output`` are generic (the FiPy hydrodynamics and the DSMC read the same ones); ``numerics``
+belongs to the hydrodynamic solver only, and a ``[dsmc]`` section is reserved for the DSMC
+(:data:`EXTENSION_SECTIONS`: kept as a plain table here, validated by its owner).
+
+Every key documents its unit.  Unknown keys, wrong types and out-of-range values raise
+:class:`SceneError` (a :class:`ValueError`) naming the key, its value and the valid range,
+before anything is run or written.  ``key=value`` overrides (``domain.cells=64``) are applied
+to the raw table before validation, so they are checked the same way.
+
+Units: code units ``m = sigma = k_B = 1``; the initial mean temperature ``material.T0`` fixes the
+time unit.  ``l = v0/nu_H`` is the HCS length unit (constant in time), ``L_perp`` and ``L_par``
+are the critical box sides of the shear and heat instabilities (:mod:`granhydro.stability`).
+Scaled HCS variables: ``s`` (``ds = nu_H dt``), ``rho = n/<n> - 1``, ``u = U/v0_H``, ``theta = T/T_H``.
+"""
+from __future__ import annotations
+
+import dataclasses
+import enum
+import math
+import tomllib
+import typing
+from dataclasses import dataclass, field
+from importlib import resources
+from pathlib import Path
+from typing import Any
+
+__all__ = [
+    "SceneError",
+    "LengthUnit",
+    "InitialKind",
+    "Variables",
+    "TimeScheme",
+    "Material",
+    "Domain",
+    "Initial",
+    "Numerics",
+    "Stop",
+    "Output",
+    "Scene",
+    "load_scene",
+    "parse_scene",
+    "scene_from_dict",
+    "scene_to_toml",
+    "apply_overrides",
+    "packaged_case",
+    "DEFAULT_CASE",
+    "EXTENSION_SECTIONS",
+]
+
+#: The packaged scene ``granhydro run`` runs without a case file.
+DEFAULT_CASE = "default_cluster_2d.toml"
+#: Sections other tools own; kept as raw tables, not validated here.
+EXTENSION_SECTIONS = ("dsmc",)
+AXES = ("x", "y", "z")
+
+
+class SceneError(ValueError):
+    """A scene that cannot be run: names the key, the value and the valid range."""
+
+
+class LengthUnit(str, enum.Enum):
+    SIGMA = "sigma"  # particle diameter
+    L = "l"  # HCS mean free path l = v0/nu_H
+    L_PERP = "L_perp"  # critical box side of the shear instability
+    L_PAR = "L_par"  # critical box side of the longitudinal (heat) instability
+    L_MAX = "L_max"  # the larger of L_perp and L_par
+
+
+class InitialKind(str, enum.Enum):
+    HCS = "hcs"  # uniform homogeneous cooling state
+    SHEAR = "shear"  # one transverse-velocity Fourier mode
+    LONGITUDINAL = "longitudinal"  # one eigenmode of the longitudinal 3x3 problem (branch 0 = heat mode)
+    NOISE = "noise"  # random fields, band-limited
+
+
+class Variables(str, enum.Enum):
+    SCALED = "scaled"  # HCS-scaled (autonomous) variables: the HCS is a steady state
+    PHYSICAL = "physical"  # physical variables: T decays by Haff's law
+
+
+class TimeScheme(str, enum.Enum):
+    SSPRK3 = "ssprk3"  # Shu-Osher three-stage, third order (default)
+    SSPRK2 = "ssprk2"  # Heun, second order
+    EULER = "euler"  # forward Euler, first order (tests of the order only)
+
+
+def _meta(unit: str, lo=None, hi=None, lo_open=False, hi_open=False, doc: str = ""):
+    return {"unit": unit, "lo": lo, "hi": hi, "lo_open": lo_open, "hi_open": hi_open, "doc": doc}
+
+
+# --------------------------------------------------------------------------------------------
+# sections
+# --------------------------------------------------------------------------------------------
+@dataclass(frozen=True)
+class Material:
+    """The gas: restitution, mean solid fraction, closure, initial temperature."""
+
+    alpha: float = field(default=0.9, metadata=_meta("1", 0.0, 1.0, lo_open=True, doc="coefficient of normal restitution"))
+    phi: float = field(default=0.1, metadata=_meta("1", 0.0, 0.63, lo_open=True, doc="mean solid fraction pi n sigma^3/6"))
+    closure: str = field(default="carnahan_starling", metadata=_meta("-", doc="contact-value closure name"))
+    phi_max: float = field(default=float("nan"), metadata=_meta("1", doc="closure validity limit (nan: closure default)"))
+    T0: float = field(default=1.0, metadata=_meta("m sigma^2/tau^2", 0.0, None, lo_open=True, doc="initial mean temperature"))
+
+    def __post_init__(self):
+        from .closures import get_closure
+
+        try:
+            cl = get_closure(self.closure, None if math.isnan(self.phi_max) else self.phi_max)
+            cl.check_phi(self.phi, "material.phi")
+        except ValueError as exc:
+            raise SceneError(f"material: {exc}") from None
+
+    @property
+    def closure_obj(self):
+        from .closures import get_closure
+
+        return get_closure(self.closure, None if math.isnan(self.phi_max) else self.phi_max)
+
+
+@dataclass(frozen=True)
+class Domain:
+    """A periodic box.  ``dimension = 0`` is a homogeneous scene (no grid: an ODE)."""
+
+    dimension: int = field(default=2, metadata=_meta("-", 0, 3, doc="resolved directions (0 = homogeneous)"))
+    length: tuple[float, ...] = field(default=(4.0,), metadata=_meta("length_unit", 0.0, None, lo_open=True, doc="box side(s); one value for a cube"))
+    length_unit: LengthUnit = field(default=LengthUnit.L_MAX, metadata=_meta("-", doc="unit of length"))
+    cells: tuple[int, ...] = field(default=(64,), metadata=_meta("-", 2, 4096, doc="cells per side; one value for all sides"))
+
+    def __post_init__(self):
+        d = self.dimension
+        for name in ("length", "cells"):
+            v = getattr(self, name)
+            if d > 0 and len(v) not in (1, d):
+                raise SceneError(f"domain.{name} = {list(v)!r} must have 1 or dimension = {d} entries")
+
+    def sides(self) -> tuple[float, ...]:
+        return tuple(self.length) * self.dimension if len(self.length) == 1 else tuple(self.length)
+
+    def shape(self) -> tuple[int, ...]:
+        return tuple(self.cells) * self.dimension if len(self.cells) == 1 else tuple(self.cells)
+
+
+@dataclass(frozen=True)
+class Initial:
+    """Initial state: the HCS (uniform, mean temperature T0, U = 0) plus a perturbation.
+
+    Amplitudes are in scaled units: velocity in v0 = sqrt(2 T0), density and temperature relative.
+    """
+
+    kind: InitialKind = field(default=InitialKind.NOISE, metadata=_meta("-", doc="hcs | shear | longitudinal | noise"))
+    amplitude: float = field(default=0.01, metadata=_meta("scaled", 0.0, 0.5, doc="mode amplitude or noise rms"))
+    mode: int = field(default=1, metadata=_meta("-", 1, 1024, doc="wave number index: k = 2 pi mode / L"))
+    direction: str = field(default="x", metadata=_meta("-", doc="axis of the wave vector (x, y, z)"))
+    component: str = field(default="y", metadata=_meta("-", doc="velocity component of a shear mode (x, y, z)"))
+    branch: int = field(default=0, metadata=_meta("-", 0, 2, doc="longitudinal eigenmode index, by real part (0 = heat mode)"))
+    fields: tuple[str, ...] = field(default=("u",), metadata=_meta("-", doc="noise in: u, rho, theta"))
+    cutoff: int = field(default=4, metadata=_meta("-", 1, 4096, doc="noise spectrum: Fourier indices |m| <= cutoff"))
+    seed: int = field(default=1, metadata=_meta("-", 0, None, doc="noise random seed"))
+
+    def __post_init__(self):
+        for name in ("direction", "component"):
+            if getattr(self, name) not in AXES:
+                raise SceneError(f"initial.{name} = {getattr(self, name)!r} is not one of x, y, z")
+        if self.kind is InitialKind.SHEAR and self.direction == self.component:
+            raise SceneError(f"initial.component = {self.component!r} must differ from initial.direction for a shear mode")
+        bad = [f for f in self.fields if f not in ("u", "rho", "theta")]
+        if bad or not self.fields:
+            raise SceneError(f"initial.fields = {list(self.fields)!r}: valid entries are u, rho, theta (at least one)")
+
+
+@dataclass(frozen=True)
+class Numerics:
+    """Hydrodynamic solver settings (the DSMC ignores this section)."""
+
+    variables: Variables = field(default=Variables.SCALED, metadata=_meta("-", doc="scaled (HCS) or physical variables"))
+    time_scheme: TimeScheme = field(default=TimeScheme.SSPRK3, metadata=_meta("-", doc="ssprk3 | ssprk2 | euler"))
+    cfl: float = field(default=0.5, metadata=_meta("1", 0.0, 1.5, lo_open=True, doc="dt <= cfl dx / max(c + |U|)"))
+    fourier: float = field(default=0.5, metadata=_meta("1", 0.0, 1.2, lo_open=True, doc="dt <= fourier / (2 D sum 1/dx^2), D the largest diffusivity"))
+    collision_dt: float = field(default=0.5, metadata=_meta("mean free times", 0.0, 2.0, lo_open=True, doc="dt <= collision_dt / max nu"))
+    dt_max: float = field(default=math.inf, metadata=_meta("1/nu_0 (scaled time)", 0.0, None, lo_open=True, doc="largest step"))
+    convection: str = field(default="central", metadata=_meta("-", doc="face interpolation of convected quantities (central)"))
+    rhie_chow: float = field(default=0.25, metadata=_meta("1", 0.0, 1.0, doc="pressure-smoothing face correction of the mass flux (0 = off)"))
+
+    def __post_init__(self):
+        if self.convection != "central":
+            raise SceneError(f"numerics.convection = {self.convection!r} is not a known scheme; valid: central")
+
+
+@dataclass(frozen=True)
+class Stop:
+    """When to stop: whichever limit is reached first (inf = no limit)."""
+
+    scaled_time: float = field(default=200.0, metadata=_meta("1/nu_H (s)", 0.0, None, lo_open=True, doc="scaled time s"))
+    collisions: float = field(default=math.inf, metadata=_meta("per particle", 0.0, None, lo_open=True, doc="collisions per particle"))
+    wall_time: float = field(default=math.inf, metadata=_meta("s", 0.0, None, lo_open=True, doc="wall-clock seconds"))
+    max_steps: int = field(default=10**9, metadata=_meta("-", 1, None, doc="time steps"))
+    max_phi: float = field(default=1.0, metadata=_meta("1", 0.0, 1.0, lo_open=True, doc="stop when the largest local phi exceeds this"))
+
+
+@dataclass(frozen=True)
+class Output:
+    """What is written, where and how often."""
+
+    dir: str = field(default="granhydro-run", metadata=_meta("path", doc="output directory (relative to the working directory)"))
+    diagnostics_every: int = field(default=10, metadata=_meta("steps", 1, None, doc="diagnostics CSV row every N steps"))
+    snapshot_interval: float = field(default=0.0, metadata=_meta("1/nu_H (s)", 0.0, None, doc="VTK snapshot every this scaled time (0: first and last only)"))
+    vtk: bool = field(default=True, metadata=_meta("-", doc="write VTK snapshots"))
+    progress: bool = field(default=True, metadata=_meta("-", doc="tqdm progress bar"))
+
+
+@dataclass(frozen=True)
+class Scene:
+    material: Material = field(default_factory=Material)
+    domain: Domain = field(default_factory=Domain)
+    initial: Initial = field(default_factory=Initial)
+    numerics: Numerics = field(default_factory=Numerics)
+    stop: Stop = field(default_factory=Stop)
+    output: Output = field(default_factory=Output)
+    #: extension sections (``[dsmc]``), raw; validated by their owners
+    extensions: dict = field(default_factory=dict, compare=False)
+    #: free text (the case file's purpose), optional
+    description: str = ""
+
+    def __post_init__(self):
+        if self.domain.dimension == 0 and self.initial.kind is not InitialKind.HCS:
+            raise SceneError(f"initial.kind = {self.initial.kind.value!r} needs domain.dimension >= 1 (a homogeneous scene has no modes)")
+        d = self.domain.dimension
+        if self.initial.kind in (InitialKind.SHEAR, InitialKind.LONGITUDINAL):
+            if AXES.index(self.initial.direction) >= d:
+                raise SceneError(f"initial.direction = {self.initial.direction!r} is not a resolved axis of a {d}D domain")
+        if self.initial.kind is InitialKind.LONGITUDINAL and self.material.alpha == 1.0 and self.initial.branch == 0:
+            pass  # the elastic branch 0 is the (neutral) heat mode: allowed
+
+    # --- derived lengths -------------------------------------------------------------
+    def linear(self):
+        from .stability import LinearHCS
+
+        m = self.material
+        return LinearHCS(m.alpha, m.phi, m.closure_obj)
+
+    def length_scale_sigma(self) -> float:
+        """The value of one ``domain.length_unit`` in sigma."""
+        u = self.domain.length_unit
+        if u is LengthUnit.SIGMA:
+            return 1.0
+        lin = self.linear()
+        if u is LengthUnit.L:
+            return lin.l
+        val = {LengthUnit.L_PERP: lin.L_perp_sigma, LengthUnit.L_PAR: lin.L_par_sigma}.get(u)
+        if u is LengthUnit.L_MAX:
+            val = max(lin.L_perp_sigma, lin.L_par_sigma)
+        if not (math.isfinite(val) and val > 0):
+            raise SceneError(
+                f"domain.length_unit = {u.value!r} is undefined here (critical length {val!r}: no instability "
+                f"at alpha = {self.material.alpha}); valid: sigma or l"
+            )
+        return float(val)
+
+    def box_sigma(self) -> tuple[float, ...]:
+        s = self.length_scale_sigma() if self.domain.dimension else 1.0
+        return tuple(s * L for L in self.domain.sides())
+
+
+# --------------------------------------------------------------------------------------------
+# generic loading
+# --------------------------------------------------------------------------------------------
+_SECTIONS = {"material": Material, "domain": Domain, "initial": Initial, "numerics": Numerics, "stop": Stop, "output": Output}
+
+
+def _range_text(m) -> str:
+    lo, hi = m.get("lo"), m.get("hi")
+    left = "-inf <" if lo is None else (f"{lo} <" if m.get("lo_open") else f"{lo} <=")
+    right = "< inf" if hi is None else (f"< {hi}" if m.get("hi_open") else f"<= {hi}")
+    return f"{left} value {right}"
+
+
+def _convert(key: str, tp, value, m):
+    origin = typing.get_origin(tp)
+    if origin is tuple:
+        (inner, _ell) = typing.get_args(tp)
+        seq = value if isinstance(value, list) else [value]
+        return tuple(_convert(f"{key}[{i}]", inner, v, m) for i, v in enumerate(seq))
+    if isinstance(tp, type) and issubclass(tp, enum.Enum):
+        try:
+            return tp(value)
+        except ValueError:
+            valid = ", ".join(e.value for e in tp)
+            raise SceneError(f"{key} = {value!r} is not valid; valid values: {valid}") from None
+    if tp is bool:
+        if not isinstance(value, bool):
+            raise SceneError(f"{key} = {value!r} must be a boolean (true/false)")
+        return value
+    if tp is int:
+        if isinstance(value, bool) or not isinstance(value, int):
+            if isinstance(value, float) and value.is_integer() and math.isfinite(value):
+                value = int(value)
+            else:
+                raise SceneError(f"{key} = {value!r} must be an integer ({_range_text(m)})")
+    elif tp is float:
+        if isinstance(value, str) and value.strip().lower() in ("inf", "+inf", "infinity"):
+            value = math.inf
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            raise SceneError(f"{key} = {value!r} must be a number ({_range_text(m)})")
+        value = float(value)
+        if math.isnan(value) and m.get("lo") is not None:
+            raise SceneError(f"{key} = nan is outside the valid range {_range_text(m)}")
+    elif tp is str:
+        if not isinstance(value, str):
+            raise SceneError(f"{key} = {value!r} must be a string")
+        return value
+    lo, hi = m.get("lo"), m.get("hi")
+    if lo is not None and (value < lo or (m.get("lo_open") and value == lo)):
+        raise SceneError(f"{key} = {value!r} is outside the valid range {_range_text(m)} ({m.get('unit')})")
+    if hi is not None and (value > hi or (m.get("hi_open") and value == hi)):
+        raise SceneError(f"{key} = {value!r} is outside the valid range {_range_text(m)} ({m.get('unit')})")
+    return value
+
+
+def _section(name: str, cls, table) -> Any:
+    if not isinstance(table, dict):
+        raise SceneError(f"[{name}] must be a table, got {table!r}")
+    hints = typing.get_type_hints(cls)
+    fields = {f.name: f for f in dataclasses.fields(cls)}
+    kwargs = {}
+    for key, value in table.items():
+        if key not in fields:
+            raise SceneError(f"{name}.{key} is not a known key; valid keys of [{name}]: {', '.join(fields)}")
+        kwargs[key] = _convert(f"{name}.{key}", hints[key], value, fields[key].metadata)
+    try:
+        return cls(**kwargs)
+    except SceneError:
+        raise
+    except ValueError as exc:
+        raise SceneError(f"[{name}]: {exc}") from None
+
+
+def scene_from_dict(data: dict) -> Scene:
+    """Validate a raw table (as read from TOML) into a :class:`Scene`."""
+    data = dict(data)
+    description = data.pop("description", "")
+    if not isinstance(description, str):
+        raise SceneError(f"description = {description!r} must be a string")
+    ext = {k: data.pop(k) for k in list(data) if k in EXTENSION_SECTIONS}
+    unknown = [k for k in data if k not in _SECTIONS]
+    if unknown:
+        raise SceneError(
+            f"{unknown[0]} is not a known section; valid sections: {', '.join(_SECTIONS)}, {', '.join(EXTENSION_SECTIONS)}"
+        )
+    parts = {name: _section(name, cls, data.get(name, {})) for name, cls in _SECTIONS.items()}
+    try:
+        return Scene(**parts, extensions=ext, description=description)
+    except SceneError:
+        raise
+    except ValueError as exc:
+        raise SceneError(str(exc)) from None
+
+
+def _parse_value(text: str):
+    try:
+        return tomllib.loads(f"v = {text}")["v"]
+    except tomllib.TOMLDecodeError:
+        return text  # a bare word: a string
+
+
+def apply_overrides(data: dict, overrides: list[str] | tuple[str, ...]) -> dict:
+    """Apply ``section.key=value`` overrides (value in TOML syntax; bare words are strings)."""
+    data = {k: (dict(v) if isinstance(v, dict) else v) for k, v in data.items()}
+    for item in overrides:
+        key, sep, text = item.partition("=")
+        key = key.strip()
+        if not sep or "." not in key:
+            raise SceneError(f"override {item!r} must look like section.key=value (e.g. domain.cells=64)")
+        section, _, name = key.partition(".")
+        if section not in _SECTIONS and section not in EXTENSION_SECTIONS:
+            raise SceneError(f"override {item!r}: {section} is not a known section; valid: {', '.join(_SECTIONS)}")
+        data.setdefault(section, {})[name] = _parse_value(text.strip())
+    return data
+
+
+def parse_scene(text: str, overrides=()) -> Scene:
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise SceneError(f"case file is not valid TOML: {exc}") from None
+    return scene_from_dict(apply_overrides(data, list(overrides)))
+
+
+def packaged_case(name: str) -> str:
+    """Text of a case shipped in ``granhydro.cases``."""
+    return resources.files("granhydro.cases").joinpath(name).read_text(encoding="utf-8")
+
+
+def load_scene(path: str | Path | None = None, overrides=()) -> Scene:
+    """Load a case file (``None``: the packaged default cluster scene) with overrides."""
+    if path is None:
+        return parse_scene(packaged_case(DEFAULT_CASE), overrides)
+    p = Path(path)
+    if not p.exists():
+        try:  # a packaged case by name
+            return parse_scene(packaged_case(p.name), overrides)
+        except (FileNotFoundError, OSError):
+            raise FileNotFoundError(f"case file {str(path)!r} does not exist") from None
+    return parse_scene(p.read_text(encoding="utf-8"), overrides)
+
+
+def _toml_value(v) -> str:
+    if isinstance(v, enum.Enum):
+        v = v.value
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    if isinstance(v, (tuple, list)):
+        return "[" + ", ".join(_toml_value(x) for x in v) + "]"
+    if isinstance(v, float):
+        if math.isinf(v):
+            return "inf" if v > 0 else "-inf"
+        if math.isnan(v):
+            return "nan"
+        return repr(v)
+    if isinstance(v, int):
+        return str(v)
+    return '"' + str(v).replace("\\", "\\\\").replace('"', '\\"') + '"'
+
+
+def scene_to_toml(scene: Scene, header: str = "") -> str:
+    """The resolved scene as TOML (every key, defaults included); round-trips through :func:`parse_scene`."""
+    lines = [f"# {h}" for h in header.splitlines()] if header else []
+    if scene.description:
+        lines.append(f"description = {_toml_value(scene.description)}")
+    for name in _SECTIONS:
+        sec = getattr(scene, name)
+        lines.append(f"\n[{name}]")
+        for f in dataclasses.fields(sec):
+            unit = f.metadata.get("unit", "")
+            lines.append(f"{f.name} = {_toml_value(getattr(sec, f.name))}  # {unit}")
+    for name, table in scene.extensions.items():
+        lines.append(f"\n[{name}]")
+        for k, v in table.items():
+            lines.append(f"{k} = {_toml_value(v)}")
+    return "\n".join(lines) + "\n"

@@ -1,0 +1,211 @@
+"""The balance equations (27)-(29) with the kinetic-model fluxes (38)-(46), finite volumes.
+
+Conservative variables per cell: ``n``, momentum ``m = n U`` (only the carried components) and
+total energy ``E = 3/2 n T + 1/2 n U^2`` (``m = 1``).  The semi-discrete system is
+
+    dn/dt + div(F_n) = 0
+    dm_j/dt + div(F_n U_j + p e_j - tau_.j) = gamma m_j
+    dE/dt + div(F_n E/n + p U - tau.U + q) = -3/2 n zeta T + 2 gamma E
+
+with ``tau = eta (grad U + grad U^T - 2/3 div U) + kappa div U``, ``q = -lam grad T - mu grad n``.
+``gamma = zeta(<n>, T_ref)/2`` in the scaled (HCS) frame, 0 in physical variables: with it the
+fields are the scaled ``theta T_ref`` and ``u v0_ref`` of ``physics.md`` and the HCS is steady.
+
+Faces: central averages; normal derivatives compact ``(q+ - q)/dx``; tangential derivatives the
+average of the two cells' central gradients.  The mass flux carries a Rhie-Chow style
+correction ``-beta (dx/c) [(p+ - p)/dx - avg(grad p)]`` that is ``O(dx^3)`` for smooth fields
+and damps the collocated-grid checkerboard; momentum and energy are convected with the
+corrected mass flux, so every flux still telescopes (mass, momentum and, at alpha = 1, energy
+are conserved to round-off).
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..closures import C_KINETIC_MODEL, Closure, phi_from_n, transport
+from .mesh import PeriodicBox
+
+AXES = ("x", "y", "z")
+
+
+class StateError(FloatingPointError):
+    """An unphysical state (NaN, n <= 0, T <= 0, phi beyond the closure): stop the run."""
+
+    def __init__(self, message: str, field: str, index, value: float):
+        super().__init__(message)
+        self.field, self.index, self.value = field, index, value
+
+
+@dataclass
+class Model:
+    box: PeriodicBox
+    comps: tuple[int, ...]  # carried velocity components (axis indices)
+    alpha: float
+    closure: Closure
+    gamma: float  # frame rate zeta_ref/2 (scaled variables) or 0
+    rhie_chow: float = 0.25
+
+    def __post_init__(self):
+        self.cooling = self.alpha < 1.0
+        self.transfer = self.closure.collisional_transfer
+        self.nvar = 2 + len(self.comps)
+        self.last_check = None
+
+    # --- primitive variables ------------------------------------------------------------
+    def primitives(self, Q):
+        n = Q[0]
+        m = Q[1 : 1 + len(self.comps)]
+        U = m / n
+        kin = 0.5 * np.sum(U * U, axis=0)
+        T = (2.0 / 3.0) * (Q[-1] / n - kin)
+        return n, U, T
+
+    def check(self, Q):
+        """Raise :class:`StateError` naming the field, the cell and the value of the first bad cell."""
+        n, U, T = self.primitives(Q)
+        phi = phi_from_n(n)
+        tests = (
+            ("n", n, ~np.isfinite(n) | (n <= 0.0), "0 < n"),
+            ("T", T, ~np.isfinite(T) | (T <= 0.0), "0 < T"),
+            ("U", U, ~np.isfinite(U), "finite"),
+            ("phi", phi, phi > self.closure.phi_max, f"phi <= {self.closure.phi_max} ({self.closure.name})"),
+        )
+        for name, val, bad, rng in tests:
+            if np.any(bad):
+                flat = int(np.argmax(bad.reshape(-1)))
+                cell = flat % self.box.ncells
+                v = float(val.reshape(-1)[flat])
+                where = self.box.centers[:, cell] if self.box.dimension else np.zeros(0)
+                at = "(" + ", ".join(f"{AXES[i]}={x:.4g}" for i, x in enumerate(where)) + ")"
+                raise StateError(f"{name} = {v!r} in cell {cell} at {at} sigma is outside the valid range {rng}", name, cell, v)
+        return n, U, T
+
+    # --- right-hand side ----------------------------------------------------------------
+    def rhs(self, Q):
+        """``(dQ/dt, mean collision rate per particle)`` at state Q (validated first)."""
+        n, U, T = self.check(Q)
+        tr = transport(n, T, self.alpha, self.closure)
+        p = tr.p
+        nc = len(self.comps)
+        dQ = np.zeros_like(Q)
+        box = self.box
+        d = box.dimension
+        if d:
+            e_n = Q[-1] / n
+            # cell-centred central gradients: grads[b][j] = d_b U_j, for tangential face derivatives
+            cg = [[(u[box.plus[b]] - u[box.minus[b]]) / (2.0 * box.dx[b]) for u in U] for b in range(d)] if d > 1 else None
+            beta = self.rhie_chow
+            if beta > 0.0:
+                c = self.sound_speed(n, T, tr)
+            for a in range(d):
+                P, M, h = box.plus[a], box.minus[a], box.dx[a]
+
+                def av(q):
+                    return 0.5 * (q + q[P])
+
+                def dd(q):
+                    return (q[P] - q) / h
+
+                eta_f = av(tr.eta)
+                Uf = [av(u) for u in U]
+                # G[i][j] = d_i U_j at the a-face, i over resolved axes, j over carried comps
+                G = {}
+                for i in range(d):
+                    for jj in range(nc):
+                        G[i, jj] = dd(U[jj]) if i == a else av(cg[i][jj])
+                div = 0.0
+                for jj, j in enumerate(self.comps):
+                    if j < d:
+                        div = div + G[j, jj]
+                ia = self.comps.index(a) if a in self.comps else None
+                # mass flux
+                if ia is not None:
+                    Fn = av(n) * Uf[ia]
+                    if beta > 0.0:
+                        gp = (p[P] - p[M]) / (2.0 * h)
+                        Fn = Fn - beta * h / av(c) * (dd(p) - av(gp))
+                    dQ[0] -= (Fn - Fn[M]) / h
+                else:
+                    Fn = None
+                pf = av(p)
+                tau_U = 0.0
+                bulk = (av(tr.kappa) - (2.0 / 3.0) * eta_f) if self.transfer else (-(2.0 / 3.0) * eta_f)
+                for jj, j in enumerate(self.comps):
+                    tau = G[a, jj]
+                    if j < d and ia is not None:
+                        tau = tau + G[j, ia]
+                    tau = eta_f * tau
+                    if j == a:
+                        tau = tau + bulk * div
+                    F = -tau
+                    if Fn is not None:
+                        F = F + Fn * Uf[jj]
+                    if j == a:
+                        F = F + pf
+                    dQ[1 + jj] -= (F - F[M]) / h
+                    tau_U = tau_U + tau * Uf[jj]
+                FE = -av(tr.lam) * dd(T) - tau_U
+                if self.cooling:
+                    FE = FE - av(tr.mu) * dd(n)
+                if Fn is not None:
+                    FE = FE + Fn * av(e_n) + pf * Uf[ia]
+                dQ[-1] -= (FE - FE[M]) / h
+        if self.cooling:
+            dQ[-1] -= 1.5 * n * tr.zeta * T
+        if self.gamma:
+            dQ[1 : 1 + nc] += self.gamma * Q[1 : 1 + nc]
+            dQ[-1] += 2.0 * self.gamma * Q[-1]
+        rate = (5.0 * C_KINETIC_MODEL / 4.0) * float(np.sum(n * tr.nu) / np.sum(n))
+        self.last_check = (n, U, T, tr)
+        return dQ, rate
+
+    # --- time-step limits ---------------------------------------------------------------
+    def sound_speed(self, n, T, tr):
+        """Adiabatic sound speed ``c^2 = (dp/dn)_T + (2 T / 3 n^2) (dp/dT)_n^2``."""
+        z = tr.p / (n * T) - 1.0  # collisional part 2 (1 + alpha) phi chi
+        g = self.closure.dlnchi_dlnphi(phi_from_n(n)) if self.transfer else 0.0
+        p_n = T * (1.0 + z * (2.0 + g))
+        p_T = n * (1.0 + z)
+        return np.sqrt(p_n + (2.0 * T / (3.0 * n * n)) * p_T * p_T)
+
+    def dt_limits(self, Q, cfl: float, fourier: float, collision_dt: float) -> dict:
+        n, U, T = self.check(Q)
+        tr = transport(n, T, self.alpha, self.closure)
+        lim = {"collision": collision_dt / float(np.max(tr.nu))}
+        box = self.box
+        if box.dimension:
+            c = self.sound_speed(n, T, tr)
+            s = 0.0
+            for a in range(box.dimension):
+                ua = np.abs(U[self.comps.index(a)]) if a in self.comps else 0.0
+                s = s + (c + ua) / box.dx[a]
+            lim["cfl"] = cfl / float(np.max(s))
+            D = np.maximum((4.0 / 3.0 * tr.eta + tr.kappa) / n, 2.0 * tr.lam / (3.0 * n))
+            inv = sum(1.0 / h**2 for h in box.dx)
+            lim["diffusion"] = fourier / (2.0 * float(np.max(D)) * inv)
+        return lim
+
+
+def frame_rate(alpha: float, n_mean: float, T_ref: float, closure: Closure) -> float:
+    """``gamma = zeta(<n>, T_ref)/2``: the rate of the scaled frame (0 if elastic)."""
+    from ..closures import zeta
+
+    return 0.5 * float(zeta(n_mean, T_ref, alpha, closure)) if alpha < 1.0 else 0.0
+
+
+def sspr_stages(scheme: str):
+    """Shu-Osher coefficients: per stage (a: weight of Q0, b: weight of previous stage)."""
+    if scheme == "ssprk3":
+        return [(0.0, 1.0), (0.75, 0.25), (1.0 / 3.0, 2.0 / 3.0)]
+    if scheme == "ssprk2":
+        return [(0.0, 1.0), (0.5, 0.5)]
+    if scheme == "euler":
+        return [(0.0, 1.0)]
+    raise ValueError(f"time_scheme = {scheme!r} is not known")  # pragma: no cover
+
+
+ORDER = {"ssprk3": 3, "ssprk2": 2, "euler": 1}
+_ = math  # noqa

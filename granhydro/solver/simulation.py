@@ -1,0 +1,353 @@
+"""``build(scene)`` -> :class:`Simulation`; ``Simulation.run()`` is the one run loop.
+
+Run-loop order, fixed: (1) step limits from the current state, (2) one SSP Runge-Kutta step
+(every stage validated), (3) clock update (step, time, collisions), (4) stop conditions,
+(5) writers (diagnostics row, VTK snapshot) which only read the state.  On an unphysical state
+the last good state is written (``last_good.npz`` + a VTK snapshot) and :class:`SimulationError`
+is raised.
+
+State: ``Q`` (conservative variables, ``(nvar, ncells)``), ``step``, ``time`` (internal clock
+``t'``), ``collisions``; with the resolved scene this is all a restart needs
+(:meth:`Simulation.state_arrays` / :meth:`Simulation.from_state`).
+
+Internal units: code units with the reference temperature ``T_ref = material.T0``.  In scaled
+variables the fields are ``theta T_ref`` and ``u v0_ref`` and the clock is ``t' = s / nu_ref``;
+in physical variables they are the physical fields and the physical time.
+"""
+from __future__ import annotations
+
+import math
+import time as _time
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from ..closures import C_KINETIC_MODEL, n_from_phi, phi_from_n, transport
+from ..hcs import HCS
+from ..scene import InitialKind, Scene, Variables, scene_to_toml
+from .mesh import periodic_box
+from .model import ORDER, Model, StateError, frame_rate, sspr_stages
+
+AXES = ("x", "y", "z")
+
+
+class SimulationError(RuntimeError):
+    """A run stopped on an unphysical state; the message gives time, place and value."""
+
+
+def carried_components(scene: Scene) -> tuple[int, ...]:
+    """The velocity components a scene needs (see docs/numerics.md)."""
+    d = scene.domain.dimension
+    ini = scene.initial
+    if d == 0:
+        return ()
+    if ini.kind is InitialKind.SHEAR:
+        return (AXES.index(ini.component),)
+    if ini.kind is InitialKind.LONGITUDINAL:
+        return (AXES.index(ini.direction),)
+    return tuple(range(d))
+
+
+@dataclass
+class StepInfo:
+    dt: float
+    limits: dict
+
+
+class Simulation:
+    """A hydrodynamic run of one scene (build with :func:`build`)."""
+
+    def __init__(self, scene: Scene, Q: np.ndarray | None = None, step: int = 0, time: float = 0.0, collisions: float = 0.0):
+        self.scene = scene
+        m = scene.material
+        self.closure = m.closure_obj
+        self.alpha = float(m.alpha)
+        self.T_ref = float(m.T0)
+        self.n_mean = float(n_from_phi(m.phi))
+        self.hcs = HCS(m.alpha, m.phi, m.T0, self.closure)
+        self.nu_ref = self.hcs.nu0
+        self.scaled = scene.numerics.variables is Variables.SCALED
+        self.box = periodic_box(scene.domain.shape() if scene.domain.dimension else (), scene.box_sigma() if scene.domain.dimension else ())
+        self.comps = carried_components(scene)
+        gamma = frame_rate(self.alpha, self.n_mean, self.T_ref, self.closure) if self.scaled else 0.0
+        self.model = Model(self.box, self.comps, self.alpha, self.closure, gamma, scene.numerics.rhie_chow)
+        self.stages = sspr_stages(scene.numerics.time_scheme.value)
+        self.order = ORDER[scene.numerics.time_scheme.value]
+        self._mode = None
+        if Q is None:
+            from .initial import initial_state
+
+            Q, self._mode = initial_state(self)
+        else:
+            from .initial import mode_projector
+
+            self._mode = mode_projector(self)
+        self.Q = np.array(Q, dtype=float)
+        self.step = int(step)
+        self.time = float(time)
+        self.collisions = float(collisions)
+        self.model.check(self.Q)
+        self.history: list[dict] = []
+        self.last_dt = float("nan")
+
+    # --- restart ------------------------------------------------------------------------
+    def state_arrays(self) -> dict:
+        """Everything a bitwise restart needs besides the resolved scene."""
+        return {
+            "Q": self.Q.copy(),
+            "step": np.int64(self.step),
+            "time": np.float64(self.time),
+            "collisions": np.float64(self.collisions),
+        }
+
+    @classmethod
+    def from_state(cls, scene: Scene, arrays: dict) -> "Simulation":
+        return cls(scene, Q=arrays["Q"], step=int(arrays["step"]), time=float(arrays["time"]), collisions=float(arrays["collisions"]))
+
+    # --- clocks and scales ----------------------------------------------------------------
+    @property
+    def scaled_time(self) -> float:
+        """HCS scaled time s (``ds = nu_H dt``)."""
+        return self.nu_ref * self.time if self.scaled else float(self.hcs.scaled_time(self.time))
+
+    @property
+    def physical_time(self) -> float:
+        return float(self.hcs.physical_time(self.scaled_time)) if self.scaled else self.time
+
+    def temperature_factor(self) -> float:
+        """``T_H(t)/T_ref`` if the state is scaled (to get physical T), else 1."""
+        return math.exp(-self.hcs.zeta_star * self.scaled_time) if self.scaled else 1.0
+
+    def T_H(self) -> float:
+        """The reference HCS temperature at the current time (physical units)."""
+        return self.T_ref * math.exp(-self.hcs.zeta_star * self.scaled_time)
+
+    # --- fields ---------------------------------------------------------------------------
+    def fields(self) -> dict:
+        """Physical fields n, U (ncells, 3), T, p and the scaled rho, u, theta (cell arrays)."""
+        n, U, T = self.model.primitives(self.Q)
+        fT = self.temperature_factor()
+        Tp = T * fT
+        U3 = np.zeros((3, self.box.ncells))
+        for jj, j in enumerate(self.comps):
+            U3[j] = U[jj]
+        Up = U3 * math.sqrt(fT)
+        TH = self.T_H()
+        v0H = math.sqrt(2.0 * TH)
+        p = transport(n, Tp, self.alpha, self.closure).p
+        return {"n": n, "T": Tp, "U": Up, "p": p, "rho": n / self.n_mean - 1.0, "u": Up / v0H, "theta": Tp / TH}
+
+    def diagnostics(self) -> dict:
+        f = self.fields()
+        V = self.box.cell_volume
+        n, T, U = f["n"], f["T"], f["U"]
+        N = float(np.sum(n) * V)
+        ke = 0.5 * n * np.sum(U * U, axis=0)
+        row = {
+            "step": self.step,
+            "scaled_time": self.scaled_time,
+            "time": self.physical_time,
+            "collisions_per_particle": self.collisions,
+            "dt_scaled": self.last_dt * (self.nu_ref if self.scaled else float(self.hcs.nu_H(self.time))),
+            "mass": N,
+            "momentum_x": float(np.sum(n * U[0]) * V),
+            "momentum_y": float(np.sum(n * U[1]) * V),
+            "momentum_z": float(np.sum(n * U[2]) * V),
+            "energy": float(np.sum(1.5 * n * T + ke) * V),
+            "mean_T": float(np.sum(n * T) / np.sum(n)),
+            "T_H": self.T_H(),
+            "min_n": float(np.min(n)),
+            "max_n": float(np.max(n)),
+            "max_phi": float(np.max(phi_from_n(n))),
+            "flow_kinetic_energy": float(np.sum(ke) * V),
+        }
+        if self._mode is not None:
+            row["mode_amplitude"] = float(abs(self._mode(f)))
+        return row
+
+    def snapshot(self):
+        from ..output import Snapshot, run_metadata
+
+        f = self.fields()
+        box = self.box
+        g = box.to_grid
+        cd = {
+            "n": g(f["n"]),
+            "phi": g(phi_from_n(f["n"])),
+            "T": g(f["T"]),
+            "theta": g(f["theta"]),
+            "U": np.moveaxis(g(f["U"]), 0, -1),
+            "p": g(f["p"]),
+        }
+        if box.dimension >= 2:
+            cd["vorticity"] = np.moveaxis(g(self._vorticity(f["U"])), 0, -1)
+        meta = run_metadata(
+            self.alpha,
+            self.scene.material.phi,
+            self.closure,
+            T0=self.T_ref,
+            variables=self.scene.numerics.variables.value,
+            step=self.step,
+            time=self.physical_time,
+            scaled_time=self.scaled_time,
+            T_H=self.T_H(),
+        )
+        return Snapshot(
+            step=self.step,
+            time=self.physical_time,
+            scaled_time=self.scaled_time,
+            collisions_per_particle=self.collisions,
+            lengths=box.lengths,
+            shape=box.shape,
+            cell_data=cd,
+            field_data=meta,
+        )
+
+    def _vorticity(self, U):
+        box = self.box
+        d = box.dimension
+
+        def grad(q, b):
+            if b >= d:
+                return np.zeros_like(q)
+            return (q[box.plus[b]] - q[box.minus[b]]) / (2.0 * box.dx[b])
+
+        w = np.zeros_like(U)
+        w[0] = grad(U[2], 1) - grad(U[1], 2)
+        w[1] = grad(U[0], 2) - grad(U[2], 0)
+        w[2] = grad(U[1], 0) - grad(U[0], 1)
+        return w
+
+    # --- stepping -------------------------------------------------------------------------
+    def step_limits(self) -> dict:
+        nm = self.scene.numerics
+        lim = self.model.dt_limits(self.Q, nm.cfl, nm.fourier, nm.collision_dt)
+        if math.isfinite(nm.dt_max):
+            nu_now = self.nu_ref if self.scaled else float(self.hcs.nu_H(self.time))
+            lim["dt_max"] = nm.dt_max / nu_now
+        return lim
+
+    def advance(self, dt: float) -> None:
+        """One SSP Runge-Kutta step of length dt (internal clock); the state changes only on success."""
+        Q0 = self.Q
+        Q = Q0
+        c0 = 0.0
+        cstage = 0.0
+        for a, b in self.stages:
+            dQ, rate = self.model.rhs(Q)
+            Q = (a * Q0 + b * (Q + dt * dQ)) if a else (Q + dt * dQ)
+            cstage = a * c0 + b * (cstage + dt * rate)
+        self.model.check(Q)
+        self.Q = Q
+        self.step += 1
+        self.time += dt
+        self.collisions += cstage
+        self.last_dt = dt
+
+    def _target_time(self, s_end: float) -> float:
+        if self.scaled:
+            return s_end / self.nu_ref
+        return float(self.hcs.physical_time(s_end))
+
+    def run(self, out: str | Path | None = None, progress: bool | None = None) -> dict:
+        """Run to the scene's stop condition; write outputs under ``out`` (None: no files).
+
+        Returns a summary dict (cells, steps, wall time, cell-steps per second, reason).
+        """
+        from .writers import RunWriter
+
+        st = self.scene.stop
+        progress = self.scene.output.progress if progress is None else progress
+        writer = RunWriter(self, out) if out is not None else None
+        t_end = self._target_time(st.scaled_time)
+        wall0 = _time.perf_counter()
+        steps0 = self.step
+        reason = "scaled_time"
+        self.history = [self.diagnostics()]
+        if writer:
+            writer.start()
+        bar = None
+        if progress:
+            from tqdm import tqdm
+
+            bar = tqdm(total=st.scaled_time, unit="s*", bar_format="{l_bar}{bar}| {n:.3g}/{total:.3g} [{elapsed}<{remaining}{postfix}]")
+        try:
+            while True:
+                if self.time >= t_end * (1 - 1e-14):
+                    reason = "scaled_time"
+                    break
+                if self.collisions >= st.collisions:
+                    reason = "collisions"
+                    break
+                if self.step - steps0 >= st.max_steps:
+                    reason = "max_steps"
+                    break
+                if _time.perf_counter() - wall0 >= st.wall_time:
+                    reason = "wall_time"
+                    break
+                n_max = float(np.max(self.Q[0]))
+                if phi_from_n(n_max) >= st.max_phi:
+                    reason = "max_phi"
+                    break
+                lim = self.step_limits()
+                dt = min(lim.values())
+                if self.time + dt > t_end:
+                    dt = t_end - self.time
+                try:
+                    self.advance(dt)
+                except (StateError, FloatingPointError) as exc:
+                    msg = f"unphysical state at step {self.step + 1}, scaled time s = {self.scaled_time:.6g} (t = {self.physical_time:.6g}): {exc}"
+                    if writer:
+                        writer.failed(msg)
+                    raise SimulationError(msg) from exc
+                last = self.step % self.scene.output.diagnostics_every == 0
+                if last:
+                    self.history.append(self.diagnostics())
+                if writer:
+                    writer.after_step(diag=self.history[-1] if last else None)
+                if bar is not None:
+                    bar.n = min(self.scaled_time, st.scaled_time)
+                    bar.set_postfix_str(
+                        f"coll/p={self.collisions:.3g} dt*={dt * (self.nu_ref if self.scaled else float(self.hcs.nu_H(self.time))):.3g} "
+                        f"max_phi={float(phi_from_n(np.max(self.Q[0]))):.3g}",
+                        refresh=False,
+                    )
+                    bar.update(0)
+        finally:
+            if bar is not None:
+                bar.close()
+        if self.history[-1]["step"] != self.step:
+            self.history.append(self.diagnostics())
+        wall = _time.perf_counter() - wall0
+        steps = self.step - steps0
+        summary = {
+            "cells": self.box.ncells,
+            "steps": steps,
+            "wall_time_s": wall,
+            "cell_steps_per_s": self.box.ncells * steps / wall if wall > 0 else float("nan"),
+            "reason": reason,
+            "scaled_time": self.scaled_time,
+            "collisions_per_particle": self.collisions,
+        }
+        if writer:
+            writer.finish(summary)
+        return summary
+
+    def history_columns(self) -> dict:
+        keys = list(self.history[0])
+        return {k: [row.get(k, float("nan")) for row in self.history] for k in keys}
+
+    def resolved_toml(self) -> str:
+        return scene_to_toml(self.scene, header="resolved granhydro scene (every key, defaults filled in)")
+
+
+def build(scene: Scene | str | Path | None = None, overrides=()) -> Simulation:
+    """Build the simulation of a scene (a :class:`Scene`, a case path, or None for the default)."""
+    if not isinstance(scene, Scene):
+        from ..scene import load_scene
+
+        scene = load_scene(scene, overrides)
+    elif overrides:
+        raise ValueError("overrides apply to case files; pass a path or apply them with scene.apply_overrides")
+    return Simulation(scene)

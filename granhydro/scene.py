@@ -207,6 +207,7 @@ class Output:
     dir: str = field(default="granhydro-run", metadata=_meta("path", doc="output directory (relative to the working directory)"))
     diagnostics_every: int = field(default=10, metadata=_meta("steps", 1, None, doc="diagnostics CSV row every N steps"))
     snapshot_interval: float = field(default=0.0, metadata=_meta("1/nu_H (s)", 0.0, None, doc="VTK snapshot every this scaled time (0: first and last only)"))
+    checkpoint_every: int = field(default=0, metadata=_meta("steps", 0, None, doc="checkpoint every N steps (0: only at the end or on error)"))
     vtk: bool = field(default=True, metadata=_meta("-", doc="write VTK snapshots"))
     progress: bool = field(default=True, metadata=_meta("-", doc="tqdm progress bar"))
 

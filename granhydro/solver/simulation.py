@@ -250,7 +250,7 @@ class Simulation:
             return s_end / self.nu_ref
         return float(self.hcs.physical_time(s_end))
 
-    def run(self, out: str | Path | None = None, progress: bool | None = None) -> dict:
+    def run(self, out: str | Path | None = None, progress: bool | None = None, force: bool = True, restart: bool = False) -> dict:
         """Run to the scene's stop condition; write outputs under ``out`` (None: no files).
 
         Returns a summary dict (cells, steps, wall time, cell-steps per second, reason).
@@ -259,7 +259,7 @@ class Simulation:
 
         st = self.scene.stop
         progress = self.scene.output.progress if progress is None else progress
-        writer = RunWriter(self, out) if out is not None else None
+        writer = RunWriter(self, out, force=force, restart=restart) if out is not None else None
         t_end = self._target_time(st.scaled_time)
         wall0 = _time.perf_counter()
         steps0 = self.step
@@ -301,11 +301,10 @@ class Simulation:
                     if writer:
                         writer.failed(msg)
                     raise SimulationError(msg) from exc
-                last = self.step % self.scene.output.diagnostics_every == 0
-                if last:
+                if self.step % self.scene.output.diagnostics_every == 0:
                     self.history.append(self.diagnostics())
                 if writer:
-                    writer.after_step(diag=self.history[-1] if last else None)
+                    writer.after_step()
                 if bar is not None:
                     bar.n = min(self.scaled_time, st.scaled_time)
                     bar.set_postfix_str(

@@ -1,0 +1,77 @@
+"""``granhydro run``: run a scene (case file) with the FiPy-grid hydrodynamic solver."""
+from __future__ import annotations
+
+import argparse
+import sys
+
+
+def add_parser(sub):
+    p = sub.add_parser(
+        "run",
+        help="run a scene (TOML case file) with the hydrodynamic solver",
+        description=(
+            "Run a granhydro scene.  Without CASE, the packaged default 2D cluster scene.  "
+            "Overrides: section.key=value (TOML values), e.g. domain.cells=64 stop.scaled_time=50.  "
+            "Writes the resolved case, diagnostics.csv, VTK snapshots and a final checkpoint to --out."
+        ),
+    )
+    p.add_argument("items", nargs=argparse.REMAINDER, metavar="[CASE.toml] [key=value ...]",
+                   help="case file (or a packaged case name, e.g. cluster_2d.toml), then overrides section.key=value")
+    _options(p)
+    p.set_defaults(func=run)
+    return p
+
+
+def _options(p):
+    p.add_argument("--out", default=None, help="output folder (default: the case's output.dir)")
+    p.add_argument("--force", action="store_true", help="overwrite an output folder that holds a previous run")
+    p.add_argument("--restart", action="store_true", help="continue the run in --out from its latest checkpoint")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+
+
+def run(args) -> int:
+    from ..cliutil import EXIT_RUN_FAILED, UsageError
+    from ..output import CheckpointError, OutdirInUse, load_restart
+    from ..scene import SceneError, load_scene
+    from ..solver import Simulation, SimulationError
+
+    from ..cliutil import OneLineParser
+
+    # options may follow the case file: parse the remainder again, intermixed
+    rest = OneLineParser(prog="granhydro run")
+    _options(rest)
+    rest.add_argument("items", nargs="*")
+    more = rest.parse_intermixed_args(args.items)
+    for k in ("out", "force", "restart", "no_progress"):
+        if getattr(more, k):
+            setattr(args, k, getattr(more, k))
+    items = list(more.items)
+    case = items.pop(0) if items and "=" not in items[0] else None
+    overrides = items
+    bad = [x for x in overrides if "=" not in x]
+    if bad:
+        raise UsageError(f"{bad[0]!r} is not an override section.key=value (only one case file may be given)")
+    try:
+        scene = load_scene(case, overrides)
+    except SceneError as exc:
+        raise UsageError(str(exc)) from None
+    out = args.out or scene.output.dir
+    try:
+        if args.restart:
+            sim0 = Simulation(scene)
+            arrays, _meta, _p = load_restart(out, code="granhydro", case_text=sim0.resolved_toml())
+            sim = Simulation.from_state(scene, arrays)
+        else:
+            sim = Simulation(scene)
+        summary = sim.run(out=out, progress=not args.no_progress, force=args.force, restart=args.restart)
+    except (OutdirInUse, CheckpointError) as exc:
+        raise UsageError(str(exc)) from None
+    except SimulationError as exc:
+        print(f"granhydro run: error: {exc} (last good state written to {out})", file=sys.stderr)
+        return EXIT_RUN_FAILED
+    print(
+        f"granhydro run: {summary['cells']} cells, {summary['steps']} steps, {summary['wall_time_s']:.2f} s wall, "
+        f"{summary['cell_steps_per_s']:.3g} cell-steps/s; stopped on {summary['reason']} at s = {summary['scaled_time']:.4g} "
+        f"({summary['collisions_per_particle']:.4g} collisions/particle); output in {out}"
+    )
+    return 0

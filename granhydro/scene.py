@@ -112,6 +112,7 @@ class Material:
             cl.check_phi(self.phi, "material.phi")
         except ValueError as exc:
             raise SceneError(f"material: {exc}") from None
+        object.__setattr__(self, "phi_max", float(cl.phi_max))  # resolved: nan -> the closure's default
 
     @property
     def closure_obj(self):

@@ -96,7 +96,8 @@ class Model:
         if d:
             e_n = Q[-1] / n
             # cell-centred central gradients: grads[b][j] = d_b U_j, for tangential face derivatives
-            cg = [[(u[box.plus[b]] - u[box.minus[b]]) / (2.0 * box.dx[b]) for u in U] for b in range(d)] if d > 1 else None
+            take = np.take
+            cg = [[(take(u, box.plus[b]) - take(u, box.minus[b])) / (2.0 * box.dx[b]) for u in U] for b in range(d)] if d > 1 else None
             beta = self.rhie_chow
             if beta > 0.0:
                 c = self.sound_speed(n, T, tr)
@@ -104,10 +105,10 @@ class Model:
                 P, M, h = box.plus[a], box.minus[a], box.dx[a]
 
                 def av(q):
-                    return 0.5 * (q + q[P])
+                    return 0.5 * (q + take(q, P))
 
                 def dd(q):
-                    return (q[P] - q) / h
+                    return (take(q, P) - q) / h
 
                 eta_f = av(tr.eta)
                 Uf = [av(u) for u in U]
@@ -125,9 +126,9 @@ class Model:
                 if ia is not None:
                     Fn = av(n) * Uf[ia]
                     if beta > 0.0:
-                        gp = (p[P] - p[M]) / (2.0 * h)
+                        gp = (take(p, P) - take(p, M)) / (2.0 * h)
                         Fn = Fn - beta * h / av(c) * (dd(p) - av(gp))
-                    dQ[0] -= (Fn - Fn[M]) / h
+                    dQ[0] -= (Fn - take(Fn, M)) / h
                 else:
                     Fn = None
                 pf = av(p)
@@ -145,14 +146,14 @@ class Model:
                         F = F + Fn * Uf[jj]
                     if j == a:
                         F = F + pf
-                    dQ[1 + jj] -= (F - F[M]) / h
+                    dQ[1 + jj] -= (F - take(F, M)) / h
                     tau_U = tau_U + tau * Uf[jj]
                 FE = -av(tr.lam) * dd(T) - tau_U
                 if self.cooling:
                     FE = FE - av(tr.mu) * dd(n)
                 if Fn is not None:
                     FE = FE + Fn * av(e_n) + pf * Uf[ia]
-                dQ[-1] -= (FE - FE[M]) / h
+                dQ[-1] -= (FE - take(FE, M)) / h
         if self.cooling:
             dQ[-1] -= 1.5 * n * tr.zeta * T
         if self.gamma:
@@ -171,9 +172,13 @@ class Model:
         p_T = n * (1.0 + z)
         return np.sqrt(p_n + (2.0 * T / (3.0 * n * n)) * p_T * p_T)
 
-    def dt_limits(self, Q, cfl: float, fourier: float, collision_dt: float) -> dict:
-        n, U, T = self.check(Q)
-        tr = transport(n, T, self.alpha, self.closure)
+    def dt_limits(self, Q, cfl: float, fourier: float, collision_dt: float, cached=None) -> dict:
+        """Step limits at Q (``cached``: the ``(n, U, T, tr)`` of a just-evaluated :meth:`rhs` at Q)."""
+        if cached is None:
+            n, U, T = self.check(Q)
+            tr = transport(n, T, self.alpha, self.closure)
+        else:
+            n, U, T, tr = cached
         lim = {"collision": collision_dt / float(np.max(tr.nu))}
         box = self.box
         if box.dimension:

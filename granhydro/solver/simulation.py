@@ -220,22 +220,26 @@ class Simulation:
         return w
 
     # --- stepping -------------------------------------------------------------------------
-    def step_limits(self) -> dict:
+    def step_limits(self, cached=None) -> dict:
         nm = self.scene.numerics
-        lim = self.model.dt_limits(self.Q, nm.cfl, nm.fourier, nm.collision_dt)
+        lim = self.model.dt_limits(self.Q, nm.cfl, nm.fourier, nm.collision_dt, cached)
         if math.isfinite(nm.dt_max):
             nu_now = self.nu_ref if self.scaled else float(self.hcs.nu_H(self.time))
             lim["dt_max"] = nm.dt_max / nu_now
         return lim
 
-    def advance(self, dt: float) -> None:
-        """One SSP Runge-Kutta step of length dt (internal clock); the state changes only on success."""
+    def advance(self, dt: float, first=None) -> None:
+        """One SSP Runge-Kutta step of length dt (internal clock); the state changes only on success.
+
+        ``first``: ``rhs(Q)`` at the current state if already evaluated (the run loop evaluates it
+        once for both the step limits and the first stage).
+        """
         Q0 = self.Q
         Q = Q0
         c0 = 0.0
         cstage = 0.0
-        for a, b in self.stages:
-            dQ, rate = self.model.rhs(Q)
+        for i, (a, b) in enumerate(self.stages):
+            dQ, rate = first if (i == 0 and first is not None) else self.model.rhs(Q)
             Q = (a * Q0 + b * (Q + dt * dQ)) if a else (Q + dt * dQ)
             cstage = a * c0 + b * (cstage + dt * rate)
         self.model.check(Q)
@@ -290,12 +294,13 @@ class Simulation:
                 if phi_from_n(n_max) >= st.max_phi:
                     reason = "max_phi"
                     break
-                lim = self.step_limits()
-                dt = min(lim.values())
-                if self.time + dt > t_end:
-                    dt = t_end - self.time
                 try:
-                    self.advance(dt)
+                    first = self.model.rhs(self.Q)
+                    lim = self.step_limits(cached=self.model.last_check)
+                    dt = min(lim.values())
+                    if self.time + dt > t_end:
+                        dt = t_end - self.time
+                    self.advance(dt, first=first)
                 except (StateError, FloatingPointError) as exc:
                     msg = f"unphysical state at step {self.step + 1}, scaled time s = {self.scaled_time:.6g} (t = {self.physical_time:.6g}): {exc}"
                     if writer:

@@ -9,6 +9,7 @@ from .cliutil import dispatch
 COMMANDS = [
     "granhydro.commands.critical",
     "granhydro.commands.dispersion",
+    "granhydro.commands.sweep",
 ]
 
 DESCRIPTION = (

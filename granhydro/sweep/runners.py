@@ -42,6 +42,11 @@ def runner_id(runner: str | Callable) -> str:
     """Stable identity of a runner (a registered name or ``module.qualname``), part of each case hash."""
     if isinstance(runner, str):
         return runner
+    import functools
+
+    if isinstance(runner, functools.partial):
+        kw = ",".join(f"{k}={v!r}" for k, v in sorted(runner.keywords.items()))
+        return f"{runner_id(runner.func)}({','.join(map(repr, runner.args))};{kw})"
     return f"{getattr(runner, '__module__', '?')}.{getattr(runner, '__qualname__', repr(runner))}"
 
 

@@ -32,7 +32,8 @@ def case(tmp_path):
 
 def test_sweep_serial_end_to_end(case, tmp_path, capsys):
     out = tmp_path / "out"
-    argv = ["sweep", str(case), "--vary", "alpha=0.5,0.7", "--vary", "box.L=30,80", "--workers", "0", "--out", str(out)]
+    argv = ["sweep", str(case), "--vary", "alpha=0.5,0.7", "--vary", "box.L=30,80", "--workers", "0", "--out", str(out),
+            "--runner", "linear"]
     assert main(argv) == 0
     names = ["alpha=0.5_box.L=30", "alpha=0.5_box.L=80", "alpha=0.7_box.L=30", "alpha=0.7_box.L=80"]
     assert sorted(p.name for p in out.iterdir() if p.is_dir()) == names
@@ -67,6 +68,7 @@ def test_sweep_serial_end_to_end(case, tmp_path, capsys):
         (["--vary", "alpha=0.5,1.5"], "case alpha=1.5: alpha = 1.5"),
         (["--vary", "phi=0.1,0.7"], "phi"),
         (["--vary", "alpha=0.5", "--runner", "nope"], "invalid choice"),
+        (["--vary", "alpha=0.5", "--runner", "solver"], "box is not a known section"),
         (["--vary", "alpha=0.5", "--workers", "-1"], "valid range"),
         (["--vary", "alpha=0.5", "--workers", "2", "--scheduler", "tcp://127.0.0.1:8786"], "not allowed with"),
         ([], "--vary"),
@@ -75,7 +77,7 @@ def test_sweep_serial_end_to_end(case, tmp_path, capsys):
 def test_bad_input_exits_2_with_one_line_and_writes_nothing(case, tmp_path, capsys, extra, msg):
     out = tmp_path / "out"
     with pytest.raises(SystemExit) as e:
-        rc = main(["sweep", str(case), "--out", str(out), *extra])
+        rc = main(["sweep", str(case), "--out", str(out), "--runner", "linear", *extra])
         raise SystemExit(rc)
     assert e.value.code == 2
     err = capsys.readouterr().err
@@ -113,7 +115,8 @@ def test_failed_cases_are_reported_and_give_exit_1(case, tmp_path, capsys, monke
 def test_case_without_box_gives_critical_wavenumbers(tmp_path, capsys):
     p = tmp_path / "nobox.toml"
     p.write_text("[material]\nalpha = 0.9\nphi = 0.1\n")  # no box side: rates need one, k_perp/k_par not
-    assert main(["sweep", str(p), "--vary", "alpha=0.6,0.8", "--workers", "0", "--out", str(tmp_path / "o")]) == 0
+    assert main(["sweep", str(p), "--vary", "alpha=0.6,0.8", "--workers", "0", "--out", str(tmp_path / "o"),
+                 "--runner", "linear"]) == 0
     cols, _ = read_csv(tmp_path / "o" / "summary.csv")
     assert cols["k_perp"][0] == pytest.approx(LinearHCS(0.6, 0.1).k_perp, rel=1e-12)
 
@@ -150,3 +153,53 @@ def test_missing_dask_names_the_extra(monkeypatch):
             pass
     with dask_client(workers=0) as c:  # in-process needs no dask
         assert c is None
+
+
+SHEAR = """[material]
+alpha = 0.9
+phi = 0.1
+[domain]
+dimension = 1
+length = 2.0
+length_unit = "L_perp"
+cells = 32
+[initial]
+kind = "shear"
+amplitude = 1e-3
+[stop]
+scaled_time = 30.0
+[output]
+diagnostics_every = 1
+vtk = false
+"""
+
+
+def test_solver_sweep_measures_the_shear_rate_of_linear_theory(tmp_path, capsys):
+    case = tmp_path / "shear.toml"
+    case.write_text(SHEAR)
+    out = tmp_path / "out"
+    rc = main(["sweep", str(case), "--vary", "material.alpha=0.7,0.9", "--vary", "domain.length=1.5,3",
+               "--workers", "0", "--out", str(out)])
+    assert rc == 0
+    cols, meta = read_csv(out / "summary.csv")
+    assert meta["sweep_runner"] == "solver" and list(cols["status"]) == ["done"] * 4
+    for i in range(4):
+        lin = LinearHCS(cols["material.alpha"][i], 0.1)
+        k = lin.k_perp / cols["domain.length"][i]  # length in units of L_perp = 2 pi l / k_perp
+        assert cols["theory_shear_rate"][i] == pytest.approx(lin.shear(k), rel=1e-10)
+        # 32 cells: the discretisation error of the rate is below 1 % (granhydro's own solver tests)
+        assert cols["shear_rate"][i] == pytest.approx(lin.shear(k), rel=1e-2)
+    assert cols["final_max_phi"].tolist() == pytest.approx([0.1] * 4, rel=1e-9)  # a shear mode leaves n uniform
+    d = out / "material.alpha=0.7_domain.length=3"
+    assert (d / "diagnostics.csv").exists() and (d / "DONE.json").exists()
+    assert "alpha = 0.7" in (d / "case.toml").read_text()  # the solver's fully resolved scene
+
+
+def test_solver_sweep_rejects_a_bad_scene_value_before_any_work(tmp_path, capsys):
+    case = tmp_path / "shear.toml"
+    case.write_text(SHEAR)
+    out = tmp_path / "out"
+    assert main(["sweep", str(case), "--vary", "material.alpha=0.9,1.5", "--workers", "0", "--out", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert "case material.alpha=1.5: material.alpha = 1.5 is outside the valid range" in err
+    assert not out.exists()

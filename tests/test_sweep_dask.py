@@ -252,3 +252,39 @@ def test_worker_death_fails_only_that_case(client, tmp_path):
     assert st["alpha=0.8_phi=0.05"].status == "failed" and "KilledWorker" in st["alpha=0.8_phi=0.05"].error
     assert (tmp_path / "out" / "alpha=0.8_phi=0.05" / FAILED).exists()
     client.wait_for_workers(2, timeout=30)  # the nanny restarts the dead worker
+
+
+SHEAR = """[material]
+alpha = 0.9
+phi = 0.1
+[domain]
+dimension = 1
+length = 2.0
+length_unit = "L_perp"
+cells = 16
+[initial]
+kind = "shear"
+amplitude = 1e-3
+[stop]
+scaled_time = 20.0
+[output]
+diagnostics_every = 2
+vtk = false
+"""
+
+
+def test_solver_sweep_on_dask_equals_the_cases_run_alone(client, tmp_path):
+    from granhydro.scene import parse_scene
+    from granhydro.solver import build
+    from granhydro.sweep.runners import measure
+
+    vary = ["material.alpha=0.7,0.9", "domain.length=1.5,3"]
+    res = run_sweep(SHEAR, vary, tmp_path / "dask", "solver", client, progress=False)
+    assert res.counts == {"done": 4}
+    d = _summaries(tmp_path / "dask")
+    for name, summ in d.items():
+        text = (tmp_path / "dask" / name / "case.toml").read_text()  # the solver's resolved scene
+        sim = build(parse_scene(text))
+        sim.run(out=None, progress=False)
+        alone = measure(sim.history_columns(), sim.scene)
+        assert {k: v for k, v in summ.items() if k != "steps"} == pytest.approx(alone, rel=0, abs=0, nan_ok=True)

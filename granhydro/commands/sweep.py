@@ -48,6 +48,13 @@ def _validator(runner: str):
             prm = case_parameters(text)
             linear_theory(prm["alpha"], prm["phi"], prm["closure"], prm["L_sigma"])
         return check
+    if runner == "solver":
+        def check(text):
+            from ..scene import parse_scene
+            from ..solver import build
+
+            build(parse_scene(text))  # the scene and its initial state, no time step
+        return check
     return None
 
 

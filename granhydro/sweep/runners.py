@@ -25,10 +25,11 @@ __all__ = ["RUNNERS", "DEFAULT_RUNNER", "get_runner", "runner_id", "case_paramet
 
 #: name -> "module:function".  The FiPy solver's runner is one more line here.
 RUNNERS: dict[str, str] = {
+    "solver": "granhydro.sweep.runners:solver_runner",
     "linear": "granhydro.sweep.runners:linear_runner",
 }
 #: The runner ``granhydro sweep`` uses without ``--runner``.
-DEFAULT_RUNNER = "linear"
+DEFAULT_RUNNER = "solver"
 
 
 def get_runner(name: str) -> Callable[[str, Path], Mapping[str, float]]:
@@ -74,13 +75,44 @@ def _lookup(case: Mapping[str, Any], keys: tuple[str, ...]):
     return None
 
 
+def _is_scene(case: Mapping[str, Any]) -> bool:
+    return "domain" in case
+
+
+def scene_parameters(scene) -> dict[str, Any]:
+    """``{alpha, phi, closure, L_sigma}`` of a :class:`granhydro.scene.Scene`.
+
+    ``L_sigma`` sets the wavenumber the linear theory is evaluated at, ``k = 2 pi l / L_sigma``:
+    for a single-mode initial state (shear, longitudinal) the side along the mode's direction
+    divided by ``initial.mode`` (the mode's own k), otherwise the largest side (the smallest
+    wavenumber of the box, the fastest-growing one); None for a homogeneous scene.
+    """
+    from ..scene import InitialKind
+
+    m, d, ini = scene.material, scene.domain, scene.initial
+    L = None
+    if d.dimension > 0:
+        sides = scene.box_sigma()
+        if ini.kind in (InitialKind.SHEAR, InitialKind.LONGITUDINAL):
+            L = sides["xyz".index(ini.direction)] / ini.mode
+        else:
+            L = max(sides)
+    return {"alpha": float(m.alpha), "phi": float(m.phi), "closure": m.closure, "L_sigma": L}
+
+
 def case_parameters(case: Mapping[str, Any] | str) -> dict[str, Any]:
     """``{alpha, phi, closure, L_sigma}`` of a case (dict or TOML text); ``L_sigma`` None if absent.
 
-    ``L_sigma`` is the largest box side (it sets the smallest wavenumber ``2 pi l / L``).
+    A granhydro scene (a case with a ``[domain]`` table) is validated by granhydro.scene and
+    read by :func:`scene_parameters`.  Any other table is searched for the keys of
+    :data:`PARAM_KEYS`, ``L_sigma`` being the largest box side (in sigma).
     """
     if isinstance(case, str):
         case = tomllib.loads(case)
+    if _is_scene(case):
+        from ..scene import scene_from_dict
+
+        return scene_parameters(scene_from_dict(dict(case)))
     alpha = _lookup(case, PARAM_KEYS["alpha"])
     phi = _lookup(case, PARAM_KEYS["phi"])
     if alpha is None or phi is None:
@@ -138,3 +170,88 @@ def linear_runner(case_text: str, outdir: Path) -> dict[str, float]:
         json.dumps({"meta": meta, "linear_theory": {k: (v if math.isfinite(v) else str(v)) for k, v in res.items()}}, indent=1),
     )
     return {k: res[k] for k in keys}
+
+
+# --- the FiPy solver ---------------------------------------------------------------------------
+#: ``time_to_clustering`` is the scaled time at which the largest local solid fraction first
+#: reaches this multiple of the mean ``phi``.
+CLUSTER_FACTOR = 2.0
+#: The linear regime of a noise run ends when the largest relative density excess reaches this.
+LINEAR_RHO = 0.1
+
+
+def _slope(s, y) -> float:
+    import numpy as np
+
+    s, y = np.asarray(s, float), np.asarray(y, float)
+    ok = np.isfinite(y) & (y > 0)
+    if ok.sum() < 3:
+        return math.nan
+    return float(np.polyfit(s[ok], np.log(y[ok]), 1)[0])
+
+
+def measure(history: Mapping[str, Any], scene) -> dict[str, float]:
+    """Summary quantities of a solver run from its diagnostics history (units: nu_H, scaled time s).
+
+    * ``final_max_phi``: the largest local solid fraction at the end;
+    * ``time_to_clustering``: first s with max phi >= CLUSTER_FACTOR * phi (NaN if never);
+    * single-mode initial states: the mode's growth rate from a fit of ln(mode_amplitude) vs s over
+      the whole run, as ``shear_rate`` (shear) or ``longitudinal_rate`` (longitudinal branch 0,
+      the heat mode; other branches ``mode_rate``), beside the linear theory at the mode's k;
+    * noise: ``shear_rate`` = half the slope of ln(flow kinetic energy / T_H) (ln u^2) and
+      ``density_rate`` = slope of ln(max n / <n> - 1), both fitted over the second half of the linear
+      window (from the minimum of the kinetic energy, after the stable modes died out, to the first
+      time the density excess reaches LINEAR_RHO): the fastest-growing modes, which are at k_min.
+    * ``steps``, ``final_scaled_time``, ``collisions_per_particle``.
+    """
+    import numpy as np
+
+    from ..scene import InitialKind
+
+    s = np.asarray(history["scaled_time"], float)
+    max_phi = np.asarray(history["max_phi"], float)
+    phi = float(scene.material.phi)
+    out: dict[str, float] = {
+        "final_max_phi": float(max_phi[-1]),
+        "final_scaled_time": float(s[-1]),
+        "collisions_per_particle": float(np.asarray(history["collisions_per_particle"], float)[-1]),
+    }
+    hit = np.nonzero(max_phi >= CLUSTER_FACTOR * phi)[0]
+    out["time_to_clustering"] = float(s[hit[0]]) if hit.size else math.nan
+    ini = scene.initial
+    if ini.kind is InitialKind.SHEAR:
+        out["shear_rate"] = _slope(s, history["mode_amplitude"])
+    elif ini.kind is InitialKind.LONGITUDINAL:
+        out["longitudinal_rate" if ini.branch == 0 else "mode_rate"] = _slope(s, history["mode_amplitude"])
+    elif ini.kind is InitialKind.NOISE and scene.domain.dimension > 0:
+        ke = np.asarray(history["flow_kinetic_energy"], float) / np.asarray(history["T_H"], float)
+        rho = np.asarray(history["max_n"], float) / scene_mean_n(scene) - 1.0
+        i0 = int(np.argmin(ke))
+        end = np.nonzero(rho >= LINEAR_RHO)[0]
+        i1 = int(end[0]) if end.size else len(s) - 1
+        lo = i0 + (i1 - i0) // 2
+        if i1 - lo >= 3:
+            out["shear_rate"] = 0.5 * _slope(s[lo:i1 + 1], ke[lo:i1 + 1])
+            out["density_rate"] = _slope(s[lo:i1 + 1], rho[lo:i1 + 1])
+        else:
+            out["shear_rate"] = out["density_rate"] = math.nan
+    return out
+
+
+def scene_mean_n(scene) -> float:
+    from ..closures import n_from_phi
+
+    return float(n_from_phi(scene.material.phi))
+
+
+def solver_runner(case_text: str, outdir: Path) -> dict[str, float]:
+    """Run the case with the FiPy solver (``granhydro run``) into ``outdir``; :func:`measure` its history."""
+    from ..scene import parse_scene
+    from ..solver import build
+
+    scene = parse_scene(case_text)
+    sim = build(scene)
+    run = sim.run(out=Path(outdir), progress=False, force=True)
+    out = measure(sim.history_columns(), scene)
+    out["steps"] = float(run["steps"])
+    return out

@@ -288,3 +288,24 @@ def test_solver_sweep_on_dask_equals_the_cases_run_alone(client, tmp_path):
         sim.run(out=None, progress=False)
         alone = measure(sim.history_columns(), sim.scene)
         assert {k: v for k, v in summ.items() if k != "steps"} == pytest.approx(alone, rel=0, abs=0, nan_ok=True)
+
+
+def _dsmc_replica(seed):
+    from dsmc.hcs import HCSConfig, HomogeneousDSMC
+
+    sim = HomogeneousDSMC(HCSConfig(alpha=0.8, phi=0.01, particles=1000, seed=seed))
+    sim.run(4.0)
+    se = sim.series()
+    return {"log_T_end": float(se["log_T"][-1]), "a2_end": float(se["a2"][-1]), "C_end": float(se["collisions_per_particle"][-1])}
+
+
+def test_dsmc_replica_mean_equals_the_mean_of_replicas_run_alone(client):
+    pytest.importorskip("dsmc.hcs")
+    seeds = replica_seeds(5, 4)
+    st = combine_replicas(run_replicas(_dsmc_replica, seeds, client))
+    alone = [_dsmc_replica(s) for s in seeds]
+    for k in ("log_T_end", "a2_end"):
+        vals = np.array([a[k] for a in alone])
+        assert st.mean[k] == pytest.approx(vals.mean(), rel=1e-14, abs=1e-15)
+        assert st.stderr[k] == pytest.approx(vals.std(ddof=1) / 2.0, rel=1e-12)
+        assert st.stderr[k] > 0

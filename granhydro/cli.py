@@ -12,6 +12,7 @@ COMMANDS = [
     "granhydro.commands.run",
     "granhydro.commands.plot",
     "granhydro.commands.render",
+    "granhydro.commands.sweep",
 ]
 
 DESCRIPTION = (

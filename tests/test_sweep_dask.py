@@ -200,6 +200,13 @@ def test_dask_interruption_cancels_pending_and_rerun_completes_the_rest(client, 
     deadline = time.time() + 30  # cases already running on a worker finish (dask cannot stop them)
     while client.processing() and any(client.processing().values()) and time.time() < deadline:
         time.sleep(0.05)
+    # a task the scheduler no longer lists may still be writing its log entry: wait until quiet
+    quiet_since, last = time.time(), _snapshot(log)
+    while time.time() - quiet_since < 1.5 and time.time() < deadline:
+        time.sleep(0.1)
+        now = _snapshot(log)
+        if now != last:
+            quiet_since, last = time.time(), now
     complete = {n for n in NAMES if (tmp_path / "out" / n / DONE).exists()}
     assert set(seen) <= complete and len(complete) < 6  # the pending cases were cancelled
     assert res.counts.get("cancelled", 0) == 4

@@ -128,7 +128,7 @@ class Domain:
     dimension: int = field(default=2, metadata=_meta("-", 0, 3, doc="resolved directions (0 = homogeneous)"))
     length: tuple[float, ...] = field(default=(4.0,), metadata=_meta("length_unit", 0.0, None, lo_open=True, doc="box side(s); one value for a cube"))
     length_unit: LengthUnit = field(default=LengthUnit.L_MAX, metadata=_meta("-", doc="unit of length"))
-    cells: tuple[int, ...] = field(default=(64,), metadata=_meta("-", 2, 4096, doc="cells per side; one value for all sides"))
+    cells: tuple[int, ...] = field(default=(64,), metadata=_meta("-", 3, 4096, doc="cells per side; one value for all sides"))
 
     def __post_init__(self):
         d = self.dimension
@@ -182,12 +182,12 @@ class Numerics:
     fourier: float = field(default=0.5, metadata=_meta("1", 0.0, 1.2, lo_open=True, doc="dt <= fourier / (2 D sum 1/dx^2), D the largest diffusivity"))
     collision_dt: float = field(default=0.5, metadata=_meta("mean free times", 0.0, 2.0, lo_open=True, doc="dt <= collision_dt / max nu"))
     dt_max: float = field(default=math.inf, metadata=_meta("1/nu_0 (scaled time)", 0.0, None, lo_open=True, doc="largest step"))
-    convection: str = field(default="central", metadata=_meta("-", doc="face interpolation of convected quantities (central)"))
+    convection: str = field(default="central", metadata=_meta("-", doc="central | upwind | muscl: added face dissipation (granhydro.solver.convection)"))
     rhie_chow: float = field(default=0.25, metadata=_meta("1", 0.0, 1.0, doc="pressure-smoothing face correction of the mass flux (0 = off)"))
 
     def __post_init__(self):
-        if self.convection != "central":
-            raise SceneError(f"numerics.convection = {self.convection!r} is not a known scheme; valid: central")
+        if self.convection not in ("central", "upwind", "muscl"):
+            raise SceneError(f"numerics.convection = {self.convection!r} is not a known scheme; valid: central, upwind, muscl")
 
 
 @dataclass(frozen=True)
@@ -227,6 +227,7 @@ class Scene:
     description: str = ""
 
     def __post_init__(self):
+        _check_sections(self)  # types and ranges also when built in Python, not only from TOML
         if self.domain.dimension == 0 and self.initial.kind is not InitialKind.HCS:
             raise SceneError(f"initial.kind = {self.initial.kind.value!r} needs domain.dimension >= 1 (a homogeneous scene has no modes)")
         d = self.domain.dimension
@@ -283,7 +284,7 @@ def _convert(key: str, tp, value, m):
     origin = typing.get_origin(tp)
     if origin is tuple:
         (inner, _ell) = typing.get_args(tp)
-        seq = value if isinstance(value, list) else [value]
+        seq = value if isinstance(value, (list, tuple)) else [value]
         return tuple(_convert(f"{key}[{i}]", inner, v, m) for i, v in enumerate(seq))
     if isinstance(tp, type) and issubclass(tp, enum.Enum):
         try:
@@ -319,6 +320,17 @@ def _convert(key: str, tp, value, m):
     if hi is not None and (value > hi or (m.get("hi_open") and value == hi)):
         raise SceneError(f"{key} = {value!r} is outside the valid range {_range_text(m)} ({m.get('unit')})")
     return value
+
+
+def _check_sections(scene) -> None:
+    """Type- and range-check every field of every section (as the TOML loader does)."""
+    for name, cls in _SECTIONS.items():
+        sec = getattr(scene, name)
+        if not isinstance(sec, cls):
+            raise SceneError(f"[{name}] must be a {cls.__name__}, got {sec!r}")
+        hints = typing.get_type_hints(cls)
+        for f in dataclasses.fields(cls):
+            _convert(f"{name}.{f.name}", hints[f.name], getattr(sec, f.name), f.metadata)
 
 
 def _section(name: str, cls, table) -> Any:

@@ -26,6 +26,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..closures import C_KINETIC_MODEL, Closure, phi_from_n, transport
+from .convection import face_dissipation
 from .mesh import PeriodicBox
 
 AXES = ("x", "y", "z")
@@ -47,6 +48,7 @@ class Model:
     closure: Closure
     gamma: float  # frame rate zeta_ref/2 (scaled variables) or 0
     rhie_chow: float = 0.25
+    convection: str = "central"  # numerics.convection (granhydro.solver.convection)
 
     def __post_init__(self):
         self.cooling = self.alpha < 1.0
@@ -99,7 +101,8 @@ class Model:
             take = np.take
             cg = [[(take(u, box.plus[b]) - take(u, box.minus[b])) / (2.0 * box.dx[b]) for u in U] for b in range(d)] if d > 1 else None
             beta = self.rhie_chow
-            if beta > 0.0:
+            upwinded = self.convection != "central"
+            if beta > 0.0 or upwinded:
                 c = self.sound_speed(n, T, tr)
             for a in range(d):
                 P, M, h = box.plus[a], box.minus[a], box.dx[a]
@@ -122,13 +125,16 @@ class Model:
                     if j < d:
                         div = div + G[j, jj]
                 ia = self.comps.index(a) if a in self.comps else None
+                # added numerical dissipation (numerics.convection), only along axes that convect
+                D = face_dissipation(Q, c + np.abs(U[ia]), P, M, self.convection) if (upwinded and ia is not None) else None
                 # mass flux
                 if ia is not None:
                     Fn = av(n) * Uf[ia]
                     if beta > 0.0:
                         gp = (take(p, P) - take(p, M)) / (2.0 * h)
                         Fn = Fn - beta * h / av(c) * (dd(p) - av(gp))
-                    dQ[0] -= (Fn - take(Fn, M)) / h
+                    Fm = Fn if D is None else Fn + D[0]
+                    dQ[0] -= (Fm - take(Fm, M)) / h
                 else:
                     Fn = None
                 pf = av(p)
@@ -146,6 +152,8 @@ class Model:
                         F = F + Fn * Uf[jj]
                     if j == a:
                         F = F + pf
+                    if D is not None:
+                        F = F + D[1 + jj]
                     dQ[1 + jj] -= (F - take(F, M)) / h
                     tau_U = tau_U + tau * Uf[jj]
                 FE = -av(tr.lam) * dd(T) - tau_U
@@ -153,6 +161,8 @@ class Model:
                     FE = FE - av(tr.mu) * dd(n)
                 if Fn is not None:
                     FE = FE + Fn * av(e_n) + pf * Uf[ia]
+                if D is not None:
+                    FE = FE + D[-1]
                 dQ[-1] -= (FE - take(FE, M)) / h
         if self.cooling:
             dQ[-1] -= 1.5 * n * tr.zeta * T

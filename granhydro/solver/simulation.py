@@ -71,7 +71,8 @@ class Simulation:
         self.box = periodic_box(scene.domain.shape() if scene.domain.dimension else (), scene.box_sigma() if scene.domain.dimension else ())
         self.comps = carried_components(scene)
         gamma = frame_rate(self.alpha, self.n_mean, self.T_ref, self.closure) if self.scaled else 0.0
-        self.model = Model(self.box, self.comps, self.alpha, self.closure, gamma, scene.numerics.rhie_chow)
+        self.model = Model(self.box, self.comps, self.alpha, self.closure, gamma, scene.numerics.rhie_chow,
+                           convection=scene.numerics.convection)
         self.stages = sspr_stages(scene.numerics.time_scheme.value)
         self.order = ORDER[scene.numerics.time_scheme.value]
         self._mode = None
@@ -88,6 +89,9 @@ class Simulation:
         self.time = float(time)
         self.collisions = float(collisions)
         self.model.check(self.Q)
+        from .steprule import check_step_rule
+
+        check_step_rule(self)  # refuse a linearly unstable explicit step choice, before any work
         self.history: list[dict] = []
         self.last_dt = float("nan")
 

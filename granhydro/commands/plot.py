@@ -50,6 +50,10 @@ def linear_theory_amplitude(s, s0: float, A0: float, rate: float):
     return A0 * np.exp(rate * (np.asarray(s, dtype=float) - s0))
 
 
+#: Alternative column names accepted for the plotted quantities.
+COLUMN_ALIASES = {"min_n": "n_min", "max_n": "n_max", "mean_T": "T_mean"}
+
+
 def _finite(cols, name):
     return name in cols and cols[name].dtype != object and np.isfinite(cols[name]).any()
 
@@ -204,6 +208,9 @@ def run(args) -> int:
         raise UsageError(f"--dpi {args.dpi} must be in 20..1200 dots per inch")
     try:
         cols, meta = read_csv(csv_path)
+        for alias, name in COLUMN_ALIASES.items():  # the solver's column names
+            if alias in cols and name not in cols:
+                cols[name] = cols[alias]
     except (IndexError, StopIteration):
         raise UsageError(f"{csv_path} has no header row") from None
     if not cols or len(next(iter(cols.values()))) == 0:

@@ -33,6 +33,18 @@ def longitudinal_mode(sim):
     return lam[ini.branch], vec[:, ini.branch], left
 
 
+def linear_rate(sim):
+    """Linear-theory growth rate (units nu_H, per unit scaled time) of the seeded mode, or None."""
+    ini = sim.scene.initial
+    if ini.kind is InitialKind.SHEAR:
+        _, k_sigma, _ = _wave(sim)
+        lin = sim.scene.linear()
+        return float(lin.shear(k_sigma * lin.l))
+    if ini.kind is InitialKind.LONGITUDINAL:
+        return float(longitudinal_mode(sim)[0].real)
+    return None
+
+
 def mode_projector(sim):
     """A function of :meth:`Simulation.fields` giving the complex amplitude of the seeded mode."""
     ini = sim.scene.initial

@@ -29,11 +29,15 @@ class RunWriter:
         self.restart = restart
 
     def meta(self):
+        from .initial import linear_rate
+
         s = self.sim
+        rate = linear_rate(s)
+        extra = {} if rate is None else {"mode_growth_rate": rate, "mode_growth_rate_source": "granhydro.stability.LinearHCS"}
         return run_metadata(s.alpha, s.scene.material.phi, s.closure, T0=s.T_ref,
                             variables=s.scene.numerics.variables.value, cells=s.box.ncells,
                             box_sigma=" x ".join(f"{L:.6g}" for L in s.box.lengths) or "homogeneous",
-                            time_unit="time: physical t (code units); scaled_time: s with ds = nu_H dt")
+                            time_unit="time: physical t (code units); scaled_time: s with ds = nu_H dt", **extra)
 
     def state(self):
         meta = {"code": "granhydro", "case_text": self.case_text}

@@ -2,6 +2,11 @@
 from __future__ import annotations
 
 import json
+import math
+
+#: Largest cell size (in l) at which nonlinear cluster runs stayed positive (docs/accuracy.md:
+#: the default 2D cluster scene failed at 4.2 l and 3.1 l, ran cleanly at 1.6 l).
+NONLINEAR_DX_L = 1.6
 
 
 def add_parser(sub):
@@ -45,4 +50,9 @@ def run(args) -> int:
     print(f"  predicted: error space {a['predicted_error_space']:.2g}, time {a['predicted_error_time']:.2g}; "
           f"{a['steps']} steps x {a['cells']} cells ~ {a['predicted_wall_s']:.3g} s wall (2 shared cores)")
     print("  overrides: " + " ".join(a["overrides"]))
+    if a["dx_l"] > NONLINEAR_DX_L:
+        l_sigma = a["box_sigma"] / (a["cells_per_side"] * a["dx_l"])
+        fine = math.ceil(a["box_sigma"] / (NONLINEAR_DX_L * l_sigma))
+        print(f"  note: this is the resolution of the linear rates; a nonlinear cluster run needs dx <= {NONLINEAR_DX_L} l "
+              f"(domain.cells >= {fine}): coarser grids lose positivity of T in the voids (docs/accuracy.md)")
     return 0

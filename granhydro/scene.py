@@ -33,6 +33,7 @@ __all__ = [
     "InitialKind",
     "Variables",
     "TimeScheme",
+    "LinearSolver",
     "Material",
     "Domain",
     "Initial",
@@ -85,6 +86,18 @@ class TimeScheme(str, enum.Enum):
     SSPRK3 = "ssprk3"  # Shu-Osher three-stage, third order (default)
     SSPRK2 = "ssprk2"  # Heun, second order
     EULER = "euler"  # forward Euler, first order (tests of the order only)
+    FIPY_IMEX = "fipy_imex"  # FiPy terms, IMEX ARS(2,2,2): implicit diffusion/cooling, explicit convection; second order
+    FIPY_EULER = "fipy_euler"  # FiPy terms, IMEX Euler (backward Euler implicit part); first order
+
+
+class LinearSolver(str, enum.Enum):
+    """FiPy SciPy linear solvers of the implicit schemes (``fipy.solvers.scipy``; never PETSc)."""
+
+    LU = "lu"  # sparse LU (SuperLU): exact to round-off
+    BICGSTAB = "bicgstab"  # Jacobi-preconditioned BiCGSTAB
+    GMRES = "gmres"  # Jacobi-preconditioned GMRES
+    CG = "cg"  # Jacobi-preconditioned conjugate gradients (the matrices are symmetric)
+    CGS = "cgs"  # conjugate gradients squared
 
 
 def _meta(unit: str, lo=None, hi=None, lo_open=False, hi_open=False, doc: str = ""):
@@ -177,13 +190,17 @@ class Numerics:
     """Hydrodynamic solver settings (the DSMC ignores this section)."""
 
     variables: Variables = field(default=Variables.SCALED, metadata=_meta("-", doc="scaled (HCS) or physical variables"))
-    time_scheme: TimeScheme = field(default=TimeScheme.SSPRK3, metadata=_meta("-", doc="ssprk3 | ssprk2 | euler"))
+    time_scheme: TimeScheme = field(default=TimeScheme.SSPRK3, metadata=_meta("-", doc="ssprk3 | ssprk2 | euler | fipy_imex | fipy_euler"))
     cfl: float = field(default=0.5, metadata=_meta("1", 0.0, 1.5, lo_open=True, doc="dt <= cfl dx / max(c + |U|)"))
     fourier: float = field(default=0.5, metadata=_meta("1", 0.0, 1.2, lo_open=True, doc="dt <= fourier / (2 D sum 1/dx^2), D the largest diffusivity"))
     collision_dt: float = field(default=0.5, metadata=_meta("mean free times", 0.0, 2.0, lo_open=True, doc="dt <= collision_dt / max nu"))
     dt_max: float = field(default=math.inf, metadata=_meta("1/nu_0 (scaled time)", 0.0, None, lo_open=True, doc="largest step"))
     convection: str = field(default="central", metadata=_meta("-", doc="face interpolation of convected quantities (central)"))
     rhie_chow: float = field(default=0.25, metadata=_meta("1", 0.0, 1.0, doc="pressure-smoothing face correction of the mass flux (0 = off)"))
+    # implicit (fipy_*) schemes only; the explicit schemes ignore them
+    solver: LinearSolver = field(default=LinearSolver.BICGSTAB, metadata=_meta("-", doc="fipy_*: linear solver, lu | bicgstab | gmres | cg | cgs (FiPy SciPy)"))
+    tolerance: float = field(default=1e-10, metadata=_meta("1 (residual / |rhs|)", 0.0, 1e-3, lo_open=True, doc="fipy_*: linear-solve tolerance, |A x - b| <= tolerance |b|"))
+    sweeps: int = field(default=2, metadata=_meta("-", 1, 50, doc="fipy_*: nonlinear sweeps per implicit stage (coefficients lagged; 2 keeps second order)"))
 
     def __post_init__(self):
         if self.convection != "central":

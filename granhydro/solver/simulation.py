@@ -72,8 +72,15 @@ class Simulation:
         self.comps = carried_components(scene)
         gamma = frame_rate(self.alpha, self.n_mean, self.T_ref, self.closure) if self.scaled else 0.0
         self.model = Model(self.box, self.comps, self.alpha, self.closure, gamma, scene.numerics.rhie_chow)
-        self.stages = sspr_stages(scene.numerics.time_scheme.value)
-        self.order = ORDER[scene.numerics.time_scheme.value]
+        self.imex = None
+        if scene.numerics.time_scheme.value.startswith("fipy_"):  # the FiPy implicit path (fipy_terms.py)
+            from .fipy_terms import FipyIMEX
+
+            self.imex = FipyIMEX(self)
+            self.stages, self.order = (), self.imex.order
+        else:
+            self.stages = sspr_stages(scene.numerics.time_scheme.value)
+            self.order = ORDER[scene.numerics.time_scheme.value]
         self._mode = None
         if Q is None:
             from .initial import initial_state
@@ -226,6 +233,8 @@ class Simulation:
         if math.isfinite(nm.dt_max):
             nu_now = self.nu_ref if self.scaled else float(self.hcs.nu_H(self.time))
             lim["dt_max"] = nm.dt_max / nu_now
+        if self.imex is not None:
+            lim = self.imex.limits(lim)
         return lim
 
     def advance(self, dt: float, first=None) -> None:
@@ -238,6 +247,8 @@ class Simulation:
         Q = Q0
         c0 = 0.0
         cstage = 0.0
+        if self.imex is not None:
+            Q, cstage = self.imex.advance(Q0, dt, first)
         for i, (a, b) in enumerate(self.stages):
             dQ, rate = first if (i == 0 and first is not None) else self.model.rhs(Q)
             Q = (a * Q0 + b * (Q + dt * dQ)) if a else (Q + dt * dQ)

@@ -192,7 +192,7 @@ class FipyTerms:
     """The FiPy variables, coefficients and equations of one simulation, built once."""
 
     def __init__(self, model, solver: str, tolerance: float):
-        from fipy import CellVariable, DiffusionTerm, FaceVariable, ImplicitSourceTerm, TransientTerm
+        from fipy import CellVariable, FaceVariable
 
         self.model = model
         box = model.box
@@ -215,16 +215,22 @@ class FipyTerms:
         self.T = CellVariable(mesh=mesh, value=1.0, hasOld=True, name="T")
         self.D = [FaceVariable(mesh=mesh, value=0.0, name=f"D_{jj}") for jj in range(nc)]
         self.lam_f = FaceVariable(mesh=mesh, value=0.0, name="lam_f")
+        self.rebuild_terms = False  # benchmark switch: new term objects for every solve (the 'before')
+        self._build_equations()
+        self.solver = make_solver(solver, tolerance)
+        self.equation_seconds = 0.0  # FiPy assembly + solve (wall)
+
+    def _build_equations(self):
+        from fipy import DiffusionTerm, ImplicitSourceTerm, TransientTerm
+
         self.eq_m = []
-        for jj in range(nc):
+        for jj in range(len(self.U)):
             tt = TransientTerm(coeff=self.n_c, var=self.U[jj])
             self.eq_m.append(tt == DiffusionTerm(coeff=self.D[jj], var=self.U[jj]) if self.d else tt == 0.0)
         rhs = ImplicitSourceTerm(coeff=self.cT_c, var=self.T)
         if self.d:
             rhs = DiffusionTerm(coeff=self.lam_f, var=self.T) + rhs
         self.eq_T = TransientTerm(coeff=self.n15_c, var=self.T) == rhs
-        self.solver = make_solver(solver, tolerance)
-        self.equation_seconds = 0.0  # FiPy assembly + solve (wall)
 
     # --- coefficients (in place) -------------------------------------------------------------
     def _faces(self, per_axis):
@@ -277,8 +283,11 @@ class FipyTerms:
         var.updateOld()
         var.setValue(guess)
 
-    def _solve(self, eq, var, dt):
+    def _solve(self, which, var, dt):
         t0 = _time.perf_counter()
+        if self.rebuild_terms:
+            self._build_equations()
+        eq = self.eq_T if which == "T" else self.eq_m[which]
         eq.solve(var=var, dt=dt, solver=self.solver)
         self.equation_seconds += _time.perf_counter() - t0
 
@@ -308,7 +317,7 @@ class FipyTerms:
                 for jj in range(nc):
                     lin = self._lap(self._D_axis[jj], U[jj]) if self.d else 0.0
                     self._set_old(self.U[jj], (B[1 + jj] + gdt * (Im[jj] - lin)) / n, U[jj])
-                    self._solve(self.eq_m[jj], self.U[jj], gdt)
+                    self._solve(jj, self.U[jj], gdt)
                     Unew[jj] = np.asarray(self.U[jj].value)
                 U = Unew
             _, IE = implicit_tendency(m, n, U, T, tr, momentum=False)
@@ -317,7 +326,7 @@ class FipyTerms:
                 lin = lin + self._lap(self._lam_axis, T)
             kin = 0.5 * n * np.sum(U * U, axis=0)
             self._set_old(self.T, (B[-1] - kin + gdt * (IE - lin)) / (1.5 * n), T)
-            self._solve(self.eq_T, self.T, gdt)
+            self._solve("T", self.T, gdt)
             T = np.array(self.T.value, dtype=float)
             self.last_sweep_change = float(np.max(np.abs(T - T_prev) / np.abs(T_prev)))
         Y = np.empty_like(B)

@@ -12,20 +12,23 @@ E = 3/2 n T + 1/2 n U^2``, scaled HCS frame ``gamma``), split as ``dQ/dt = E(Q) 
 Time: ARS(2,2,2) (Ascher, Ruuth & Spiteri 1997; L-stable, stiffly accurate, second order;
 ``time_scheme = "fipy_imex"``) or IMEX Euler (first order; ``"fipy_euler"``).  Each implicit
 stage ``Y = B + g dt I(Y)`` (``B`` known, mass has no implicit part so ``n`` is known) is solved by
-``numerics.sweeps`` Picard/Newton sweeps of FiPy equations, BUILT ONCE in :class:`FipyTerms`::
+``numerics.sweeps`` sweeps of FiPy equations, BUILT ONCE in :class:`FipyTerms`::
 
-    TransientTerm(n, U_j)   == DiffusionTerm(D_j, U_j) + ImplicitSourceTerm(gamma n, U_j) + S_j
-    TransientTerm(3/2 n, T) == DiffusionTerm(lam_f, T) + ImplicitSourceTerm(c_T, T)        + S_T
+    TransientTerm(n, U_j)   == DiffusionTerm(D_j, U_j)
+    TransientTerm(3/2 n, T) == DiffusionTerm(lam_f, T) + ImplicitSourceTerm(c_T, T)
 
-with the FiPy time step ``g dt``, ``U.old``/``T.old`` the current sweep iterate, face coefficients
-(``FaceVariable``) ``D_j = eta_f`` on faces normal to the other axes and ``4/3 eta_f + kappa_f``
-on faces normal to axis j (the normal part of ``div tau``), ``lam_f`` the face heat conductivity,
-``c_T = 3 gamma n - 9/4 n zeta`` (Newton linearization of the ``T^(3/2)`` cooling) and sources
-``S`` that carry ``(B - Y_k)/(g dt)`` plus everything of ``I`` not in the FiPy operator (the
-tangential/cross viscous terms, ``tau.U``, ``mu grad n``), evaluated at the latest iterate.  A
-converged sweep is the exact stage solution of the discrete equations of ``model.py``
-(``test_sweeps_converge_to_the_stage_solution``).  Coefficients are updated in place
-(``setValue``) every sweep; only the matrices are re-assembled (FiPy does that in Python).
+solved with the FiPy time step ``g dt``.  Face coefficients (``FaceVariable``): ``D_j = eta_f`` on
+faces normal to the other axes and ``4/3 eta_f + kappa_f`` on faces normal to axis j (the normal
+part of ``div tau``), ``lam_f`` the face heat conductivity; ``c_T = 3 gamma n - 9/4 n zeta`` is the
+Newton linearization of the ``T^(3/2)`` cooling plus the frame term.  The old values ``U.old``,
+``T.old`` are the stage *predictors* ``U* = (B_m + g dt R_m)/n``, ``T* = (B_E - n U^2/2 + g dt R_E)
+/(3/2 n)``: ``R = I(Y_k) - L_k Y_k`` is everything of ``I`` not in the FiPy operator ``L`` (the
+tangential/cross viscous terms, ``tau.U``, ``mu grad n``, the momentum frame term ``gamma n U``, the
+Newton remainder of the cooling), at the latest iterate; so the explicit convection enters as the
+TransientTerm's old value, i.e. as a source.  A converged sweep is the exact stage solution of the
+discrete equations of ``model.py`` (``test_sweeps_converge_to_the_stage_solution``).  Coefficients
+are updated in place (``setValue``) every sweep; only the matrices are re-assembled (FiPy does that
+in Python, most of the cost).
 
 Unknowns are the primitive ``U_j`` and ``T`` with the (known) stage density as the transient
 coefficient, so ``n U_j`` and ``3/2 n T + 1/2 n U^2`` are the conserved stage values: the viscous

@@ -95,6 +95,8 @@ def check_step_rule(sim) -> None:
     if sim.box.dimension == 0:
         return  # the homogeneous ODE: collision_dt <= 2 keeps |G| < 1 for the cooling term
     scheme = sim.scene.numerics.time_scheme.value
+    if scheme.startswith("fipy_"):
+        return  # IMEX: diffusion and cooling implicit; its explicit part is bounded by numerics.cfl alone
     lim = sim.step_limits()
     dt = min(lim.values())
     dt_s = dt * sim.nu_ref  # scaled time (t = 0: nu_H = nu_ref in either frame)

@@ -1,0 +1,223 @@
+"""Collision rule and pair-selection kernels (numpy, vectorised, reusable).
+
+Code units ``m = sigma = k_B = 1``.  Velocities are stored structure-of-arrays:
+``v`` has shape ``(3, N)`` (one contiguous row per Cartesian component), so the
+kernels gather and scatter with one-dimensional ``take``/``put``.
+
+Convention (physics.md, eq. 2): ``g = v1 - v2``; for any unit vector ``s``
+along the line of centres,
+
+    v1' = v1 - (1 + alpha)/2 (g.s) s,     v2' = v2 + (1 + alpha)/2 (g.s) s,
+
+which is even in ``s``, so the orientation of ``s`` does not matter.  Momentum
+is conserved pair by pair (up to round-off); the kinetic energy lost is
+``(1 - alpha^2)/4 (g.s)^2`` per collision (eq. 3).
+
+Selection (majorant / no-time-counter scheme, section 4 with the pairwise
+update).  For hard spheres the rate at which a given pair collides with contact
+direction ``s`` is ``chi n sigma^2 Theta(g.s) |g.s| / (N - 1)`` per solid angle.
+With a bound ``g_max >= |g_ij|`` for every pair during a step, candidate pairs
+are drawn as a Poisson process of total rate ``pi chi n g_max N / 2`` (uniform
+pairs) and accepted with probability ``|g| / g_max``; the contact direction of
+an accepted pair is then drawn from its exact conditional law, ``p(s) ~ (g^.s)``
+on the hemisphere (:func:`kernel_directions`).  This is the same process as
+section 4's "random point on the sphere, accept with omega ~ Theta(g.s)(g.s)",
+with four times fewer rejected candidates; :func:`uniform_directions` and
+``direction="uniform"`` give the literal form (acceptance ``Theta(g.s)|g.s|/g_max``
+at four times the candidate rate), which the inhomogeneous Enskog DSMC needs
+because there the contact point decides the partner's cell.
+
+Candidates are processed in their (random, i.i.d.) order, exactly as a
+sequential simulation would, but vectorised: :func:`process_candidates` splits
+the ordered list into rounds of candidates that are the first remaining one for
+*both* of their particles; such a round is conflict-free and every candidate in
+it sees exactly the velocities the sequential process would give it.  A
+particle can therefore collide several times in one step and the result does
+not depend on the step length (no "at most once per step" bias).
+"""
+from __future__ import annotations
+
+import enum
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+__all__ = [
+    "Direction",
+    "collide",
+    "kernel_directions",
+    "uniform_directions",
+    "draw_pairs",
+    "first_for_both",
+    "RoundStats",
+    "process_candidates",
+    "candidate_rate",
+]
+
+_BIG = np.iinfo(np.int64).max
+
+
+class Direction(str, enum.Enum):
+    """How the contact direction of a candidate pair is chosen."""
+
+    #: drawn for accepted pairs from ``p(s) ~ g^.s`` (hemisphere); acceptance ``|g|/g_max``.
+    KERNEL = "kernel"
+    #: uniform on the sphere before acceptance (paper's section 4); acceptance ``Theta |g.s| / g_max``.
+    UNIFORM = "uniform"
+
+
+def candidate_rate(chi_n: float, g_max: float, n_particles: int, direction: Direction = Direction.KERNEL) -> float:
+    """Candidate pairs per unit time for a homogeneous scene (majorant total rate).
+
+    ``chi_n`` is ``chi * n`` (sigma^-3), ``g_max`` (sigma/tau) bounds every relative speed.
+    ``pi chi n g_max N / 2`` for kernel directions, four times that for uniform ones.
+    """
+    solid = math.pi if Direction(direction) is Direction.KERNEL else 4.0 * math.pi
+    return solid * chi_n * g_max * n_particles / 2.0
+
+
+def uniform_directions(rng: np.random.Generator, m: int) -> np.ndarray:
+    """``m`` unit vectors uniform on the sphere, shape ``(3, m)``."""
+    mu = rng.random(m) * 2.0 - 1.0
+    ph = rng.random(m) * (2.0 * math.pi)
+    st = np.sqrt(np.maximum(0.0, 1.0 - mu * mu))
+    return np.stack((st * np.cos(ph), st * np.sin(ph), mu))
+
+
+def kernel_directions(g: np.ndarray, rng: np.random.Generator) -> np.ndarray:
+    """Contact directions for relative velocities ``g`` (shape ``(3, m)``), law ``p(s) ~ g^.s`` on the hemisphere.
+
+    Uses the exact construction ``s = (g^ + w) / |g^ + w|`` with ``w`` uniform on the
+    unit sphere (the cosine-weighted hemisphere around ``g^``).
+    """
+    gn = _norm(g)
+    s = g * (1.0 / np.where(gn > 0.0, gn, 1.0)) + uniform_directions(rng, g.shape[1])
+    sn = _norm(s)
+    s *= 1.0 / np.where(sn > 0.0, sn, 1.0)
+    return s
+
+
+def _dot(x: np.ndarray, y: np.ndarray) -> np.ndarray:
+    """Column-wise dot product of two ``(3, m)`` arrays."""
+    return x[0] * y[0] + x[1] * y[1] + x[2] * y[2]
+
+
+def _norm(x: np.ndarray) -> np.ndarray:
+    return np.sqrt(_dot(x, x))
+
+
+def collide(v: np.ndarray, a: np.ndarray, b: np.ndarray, s: np.ndarray, alpha: float,
+            g: np.ndarray | None = None) -> tuple[np.ndarray, float]:
+    """Apply eq. (2) in place to the pairs ``(a[k], b[k])`` with unit contact vectors ``s[:, k]``.
+
+    ``a`` and ``b`` must not repeat a particle (a conflict-free batch).  ``g`` may pass
+    the already gathered ``v[:, a] - v[:, b]``.  Returns ``(g.s per pair, largest squared
+    post-collision speed)``; the energy lost is ``(1 - alpha^2)/4 * (g.s)^2`` (m = 1).
+    """
+    if g is None:
+        g = np.take(v, a, axis=1) - np.take(v, b, axis=1)
+    gs = _dot(g, s)
+    f = (0.5 * (1.0 + alpha)) * gs
+    sa = np.zeros(a.size)
+    sb = np.zeros(a.size)
+    for c in range(3):
+        d = f * s[c]
+        vc = v[c]
+        na = np.take(vc, a) - d
+        nb = np.take(vc, b) + d
+        np.put(vc, a, na)
+        np.put(vc, b, nb)
+        sa += na * na
+        sb += nb * nb
+    vmax2 = float(max(sa.max(), sb.max())) if a.size else 0.0
+    return gs, vmax2
+
+
+def draw_pairs(rng: np.random.Generator, n_particles: int, m: int) -> tuple[np.ndarray, np.ndarray]:
+    """``m`` independent uniform pairs of distinct particles (i.i.d., ordered as drawn)."""
+    i = rng.integers(n_particles, size=m)
+    j = rng.integers(n_particles - 1, size=m)
+    j += j >= i  # uniform over the other N - 1 particles
+    return i, j
+
+
+def first_for_both(i: np.ndarray, j: np.ndarray, order: np.ndarray, scratch: np.ndarray) -> np.ndarray:
+    """Mask of candidates that are the earliest (smallest ``order``) one for both of their particles.
+
+    ``scratch`` is an int64 array of length N filled with the int64 maximum; it is restored.
+    The selected candidates share no particle with each other.
+    """
+    np.minimum.at(scratch, i, order)
+    np.minimum.at(scratch, j, order)
+    ready = (np.take(scratch, i) == order) & (np.take(scratch, j) == order)
+    scratch[i] = _BIG
+    scratch[j] = _BIG
+    return ready
+
+
+@dataclass
+class RoundStats:
+    """What one call of :func:`process_candidates` did."""
+
+    candidates: int = 0
+    accepted: int = 0
+    energy_lost: float = 0.0      # sum of (1 - alpha^2)/4 (g.s)^2, m = 1
+    violations: int = 0           # candidates with |g| > g_max (acceptance would exceed 1)
+    rounds: int = 0
+    max_speed2: float = 0.0       # largest squared speed produced by a collision
+
+    def add(self, other: "RoundStats") -> None:
+        self.candidates += other.candidates
+        self.accepted += other.accepted
+        self.energy_lost += other.energy_lost
+        self.violations += other.violations
+        self.rounds = max(self.rounds, other.rounds)
+        self.max_speed2 = max(self.max_speed2, other.max_speed2)
+
+
+def process_candidates(v: np.ndarray, i: np.ndarray, j: np.ndarray, g_max: float, alpha: float,
+                       rng: np.random.Generator, scratch: np.ndarray,
+                       direction: Direction = Direction.KERNEL) -> RoundStats:
+    """Process the ordered candidate pairs ``(i[k], j[k])`` exactly as a sequential DSMC would.
+
+    Acceptance uses the velocities current at each candidate's turn: ``|g|/g_max`` (kernel
+    directions) or ``Theta(-g.s)|g.s|/g_max`` with ``s`` uniform.  Rounds of
+    :func:`first_for_both` candidates are processed vectorised.  Random numbers (acceptance,
+    directions) are drawn per candidate in the round order, so a run is reproducible from
+    the generator state.  ``v`` (shape ``(3, N)``) is updated in place.
+    """
+    direction = Direction(direction)
+    st = RoundStats(candidates=int(i.size))
+    one_m_a2 = 1.0 - alpha * alpha
+    rem = np.arange(i.size, dtype=np.int64)
+    ii, jj = i, j
+    while rem.size:
+        st.rounds += 1
+        ready = first_for_both(ii, jj, rem, scratch)
+        a = ii[ready]
+        b = jj[ready]
+        g = np.take(v, a, axis=1) - np.take(v, b, axis=1)
+        g2 = _dot(g, g)
+        u = rng.random(a.size)
+        if direction is Direction.KERNEL:
+            st.violations += int(np.count_nonzero(g2 > g_max * g_max))
+            acc = (u * g_max) ** 2 < g2
+            a, b, g = a[acc], b[acc], g[:, acc]
+            s = kernel_directions(g, rng)
+        else:
+            s = uniform_directions(rng, a.size)
+            gs = _dot(g, s)
+            st.violations += int(np.count_nonzero(np.abs(gs) > g_max))
+            acc = u * g_max < -gs  # approaching: g.s < 0
+            a, b, g, s = a[acc], b[acc], g[:, acc], s[:, acc]
+        if a.size:
+            gs, vmax2 = collide(v, a, b, s, alpha, g)
+            st.accepted += int(a.size)
+            st.energy_lost += 0.25 * one_m_a2 * float(np.dot(gs, gs))
+            st.max_speed2 = max(st.max_speed2, vmax2)
+        keep = ~ready
+        rem = rem[keep]
+        ii = ii[keep]
+        jj = jj[keep]
+    return st

@@ -51,7 +51,10 @@ __all__ = [
     "draw_pairs",
     "first_for_both",
     "RoundStats",
+    "Candidates",
+    "draw_candidates",
     "process_candidates",
+    "process_sequential",
     "candidate_rate",
 ]
 
@@ -85,14 +88,14 @@ def uniform_directions(rng: np.random.Generator, m: int) -> np.ndarray:
     return np.stack((st * np.cos(ph), st * np.sin(ph), mu))
 
 
-def kernel_directions(g: np.ndarray, rng: np.random.Generator) -> np.ndarray:
+def kernel_directions(g: np.ndarray, w: np.ndarray) -> np.ndarray:
     """Contact directions for relative velocities ``g`` (shape ``(3, m)``), law ``p(s) ~ g^.s`` on the hemisphere.
 
-    Uses the exact construction ``s = (g^ + w) / |g^ + w|`` with ``w`` uniform on the
-    unit sphere (the cosine-weighted hemisphere around ``g^``).
+    ``w`` are uniform unit vectors (:func:`uniform_directions`); the exact construction
+    ``s = (g^ + w) / |g^ + w|`` gives the cosine-weighted hemisphere around ``g^``.
     """
     gn = _norm(g)
-    s = g * (1.0 / np.where(gn > 0.0, gn, 1.0)) + uniform_directions(rng, g.shape[1])
+    s = g * (1.0 / np.where(gn > 0.0, gn, 1.0)) + w
     sn = _norm(s)
     s *= 1.0 / np.where(sn > 0.0, sn, 1.0)
     return s
@@ -176,41 +179,73 @@ class RoundStats:
         self.max_speed2 = max(self.max_speed2, other.max_speed2)
 
 
-def process_candidates(v: np.ndarray, i: np.ndarray, j: np.ndarray, g_max: float, alpha: float,
-                       rng: np.random.Generator, scratch: np.ndarray,
+@dataclass
+class Candidates:
+    """Ordered candidate pairs of one step with their random numbers (all drawn up front).
+
+    i, j : particle indices (distinct within a pair); u : uniforms in [0, 1) for acceptance;
+    w : uniform unit vectors, shape ``(3, m)`` (contact direction: ``s = w`` for uniform
+    directions, ``s = (g^ + w)/|g^ + w|`` for kernel directions).
+    """
+
+    i: np.ndarray
+    j: np.ndarray
+    u: np.ndarray
+    w: np.ndarray
+
+    @property
+    def size(self) -> int:
+        return int(self.i.size)
+
+
+def draw_candidates(rng: np.random.Generator, n_particles: int, m: int) -> Candidates:
+    """``m`` i.i.d. uniform candidate pairs with their acceptance and direction random numbers."""
+    i, j = draw_pairs(rng, n_particles, m)
+    return Candidates(i, j, rng.random(m), uniform_directions(rng, m))
+
+
+def _accept(g: np.ndarray, u: np.ndarray, w: np.ndarray, g_max: float, direction: Direction):
+    """Acceptance mask, contact directions and majorant violations for gathered ``g``."""
+    if direction is Direction.KERNEL:
+        g2 = _dot(g, g)
+        viol = int(np.count_nonzero(g2 > g_max * g_max))
+        acc = (u * g_max) ** 2 < g2
+        gn = np.sqrt(g2[acc])
+        s = g[:, acc] * (1.0 / np.where(gn > 0.0, gn, 1.0)) + w[:, acc]
+        sn = _norm(s)
+        s *= 1.0 / np.where(sn > 0.0, sn, 1.0)
+        return acc, s, viol
+    gs = _dot(g, w)
+    viol = int(np.count_nonzero(np.abs(gs) > g_max))
+    acc = u * g_max < -gs  # approaching: g.s < 0
+    return acc, w[:, acc], viol
+
+
+def process_candidates(v: np.ndarray, cand: Candidates, g_max: float, alpha: float, scratch: np.ndarray,
                        direction: Direction = Direction.KERNEL) -> RoundStats:
-    """Process the ordered candidate pairs ``(i[k], j[k])`` exactly as a sequential DSMC would.
+    """Process the ordered candidates exactly as a sequential DSMC would (:func:`process_sequential`).
 
     Acceptance uses the velocities current at each candidate's turn: ``|g|/g_max`` (kernel
     directions) or ``Theta(-g.s)|g.s|/g_max`` with ``s`` uniform.  Rounds of
-    :func:`first_for_both` candidates are processed vectorised.  Random numbers (acceptance,
-    directions) are drawn per candidate in the round order, so a run is reproducible from
-    the generator state.  ``v`` (shape ``(3, N)``) is updated in place.
+    :func:`first_for_both` candidates are processed vectorised; the result is the same
+    function of ``(v, cand)`` as the sequential loop.  ``v`` (shape ``(3, N)``) is updated
+    in place; ``scratch`` as in :func:`first_for_both`.
     """
     direction = Direction(direction)
-    st = RoundStats(candidates=int(i.size))
+    st = RoundStats(candidates=cand.size)
     one_m_a2 = 1.0 - alpha * alpha
-    rem = np.arange(i.size, dtype=np.int64)
-    ii, jj = i, j
+    rem = np.arange(cand.size, dtype=np.int64)
+    ii, jj = cand.i, cand.j
     while rem.size:
         st.rounds += 1
         ready = first_for_both(ii, jj, rem, scratch)
+        k = rem[ready]
         a = ii[ready]
         b = jj[ready]
         g = np.take(v, a, axis=1) - np.take(v, b, axis=1)
-        g2 = _dot(g, g)
-        u = rng.random(a.size)
-        if direction is Direction.KERNEL:
-            st.violations += int(np.count_nonzero(g2 > g_max * g_max))
-            acc = (u * g_max) ** 2 < g2
-            a, b, g = a[acc], b[acc], g[:, acc]
-            s = kernel_directions(g, rng)
-        else:
-            s = uniform_directions(rng, a.size)
-            gs = _dot(g, s)
-            st.violations += int(np.count_nonzero(np.abs(gs) > g_max))
-            acc = u * g_max < -gs  # approaching: g.s < 0
-            a, b, g, s = a[acc], b[acc], g[:, acc], s[:, acc]
+        acc, s, viol = _accept(g, cand.u[k], cand.w[:, k], g_max, direction)
+        st.violations += viol
+        a, b, g = a[acc], b[acc], g[:, acc]
         if a.size:
             gs, vmax2 = collide(v, a, b, s, alpha, g)
             st.accepted += int(a.size)
@@ -220,4 +255,24 @@ def process_candidates(v: np.ndarray, i: np.ndarray, j: np.ndarray, g_max: float
         rem = rem[keep]
         ii = ii[keep]
         jj = jj[keep]
+    return st
+
+
+def process_sequential(v: np.ndarray, cand: Candidates, g_max: float, alpha: float,
+                       direction: Direction = Direction.KERNEL) -> RoundStats:
+    """Reference: the same candidates one at a time in order (pure Python; tests and small runs)."""
+    direction = Direction(direction)
+    st = RoundStats(candidates=cand.size, rounds=cand.size)
+    one_m_a2 = 1.0 - alpha * alpha
+    for k in range(cand.size):
+        a = cand.i[k : k + 1]
+        b = cand.j[k : k + 1]
+        g = np.take(v, a, axis=1) - np.take(v, b, axis=1)
+        acc, s, viol = _accept(g, cand.u[k : k + 1], cand.w[:, k : k + 1], g_max, direction)
+        st.violations += viol
+        if acc[0]:
+            gs, vmax2 = collide(v, a, b, s, alpha, g)
+            st.accepted += 1
+            st.energy_lost += 0.25 * one_m_a2 * float(gs[0] ** 2)
+            st.max_speed2 = max(st.max_speed2, vmax2)
     return st

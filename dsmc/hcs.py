@@ -30,7 +30,7 @@ import numpy as np
 
 from granhydro.closures import check_alpha, collision_frequency, get_closure, n_from_phi
 
-from .collisions import Direction, RoundStats, candidate_rate, draw_pairs, process_candidates
+from .collisions import Direction, RoundStats, candidate_rate, draw_candidates, process_candidates
 from .state import ParticleState
 from .stats import maxwell_tail
 
@@ -202,8 +202,8 @@ class HomogeneousDSMC:
         tau = cfg.step / (self.omega_coef * math.sqrt(T_s))
         g_max = 2.0 * math.sqrt(self._vmax2)
         m = int(st.rng.poisson(candidate_rate(self.chi_n, g_max, N, cfg.direction) * tau))
-        i, j = draw_pairs(st.rng, N, m)
-        rs = process_candidates(st.v, i, j, g_max, cfg.alpha, st.rng, self._scratch, cfg.direction)
+        cand = draw_candidates(st.rng, N, m)
+        rs = process_candidates(st.v, cand, g_max, cfg.alpha, self._scratch, cfg.direction)
         self._energy -= rs.energy_lost
         self._vmax2 = max(self._vmax2, rs.max_speed2)
         T_e = self.internal_T

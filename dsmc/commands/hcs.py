@@ -1,0 +1,77 @@
+"""``dsmc hcs``: DSMC of the homogeneous cooling state with verified statistics."""
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+
+def add_parser(sub) -> None:
+    p = sub.add_parser(
+        "hcs",
+        help="homogeneous cooling state of inelastic hard spheres",
+        description="Homogeneous cooling state (no grid): T(t) against Haff's law, a2, the tail ratio and the scaled "
+        "speed distribution, with block-averaged errors over the scaling regime. Code units m = sigma = k_B = 1.",
+    )
+    p.add_argument("--alpha", type=float, required=True, help="restitution coefficient, 0 < alpha <= 1")
+    p.add_argument("--phi", type=float, default=0.01, help="solid fraction (sets chi and the time unit), default 0.01")
+    p.add_argument("--closure", default="carnahan_starling", help="contact-value closure, default carnahan_starling")
+    p.add_argument("--particles", type=int, default=100_000, help="number of particles N, default 1e5")
+    p.add_argument("--collisions-per-particle", type=float, default=200.0, dest="collisions",
+                   help="run length in collisions per particle, default 200")
+    p.add_argument("--step", type=float, default=None,
+                   help="time step in nominal collisions per particle per step (default: dsmc.hcs.DEFAULT_STEP)")
+    p.add_argument("--transient", type=float, default=None,
+                   help="collisions per particle to discard before statistics (default: detected, MSER-5, >= 10)")
+    p.add_argument("--init", choices=["maxwellian", "equal_speeds"], default="maxwellian", help="initial distribution")
+    p.add_argument("--seed", type=int, default=0, help="seed of numpy's Generator (PCG64), default 0")
+    p.add_argument("--out", type=Path, default=Path("dsmc_hcs"), help="output folder, default ./dsmc_hcs")
+    p.add_argument("--no-plots", action="store_true", help="skip the PNG plots")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    import time
+
+    from tqdm import tqdm
+
+    from ..hcs import DEFAULT_STEP, HCSConfig, HomogeneousDSMC
+    from ..output import FILES, write_all
+
+    cfg = HCSConfig(alpha=args.alpha, phi=args.phi, closure=args.closure, particles=args.particles,
+                    step=DEFAULT_STEP if args.step is None else args.step, seed=args.seed, init=args.init)
+    if not (0.0 < args.collisions <= 1e6):
+        raise ValueError(f"collisions-per-particle = {args.collisions!r} is outside the valid range (0, 1e6]")
+    if args.transient is not None and not (0.0 <= args.transient < args.collisions):
+        raise ValueError(f"transient = {args.transient!r} is outside the valid range "
+                         f"0 <= transient < collisions-per-particle = {args.collisions!r}")
+    if args.out.exists() and not args.out.is_dir():
+        raise ValueError(f"out = '{args.out}' exists and is not a folder")
+
+    sim = HomogeneousDSMC(cfg)
+    bar = tqdm(total=args.collisions, unit="coll/particle", disable=args.no_progress, dynamic_ncols=True,
+               bar_format="{l_bar}{bar}| {n:.1f}/{total:.0f} coll/particle [{elapsed}<{remaining}{postfix}]")
+    last = {"C": 0.0, "write": time.monotonic()}
+
+    def progress(s):
+        C = s.state.collisions_per_particle
+        smp = s.samples[-1]
+        bar.update(min(C, args.collisions) - last["C"])
+        last["C"] = min(C, args.collisions)
+        bar.set_postfix_str(f"T={float(__import__('math').exp(smp.log_T)):.3e} a2={smp.a2:+.4f}", refresh=False)
+        if time.monotonic() - last["write"] > 60.0:  # keep what we have if the run dies later
+            write_all(s, args.out, args.transient, plots=False)
+            last["write"] = time.monotonic()
+
+    t0 = time.perf_counter()
+    try:
+        sim.run(args.collisions, progress=progress)
+    finally:
+        bar.close()
+    wall = time.perf_counter() - t0
+    stats = write_all(sim, args.out, args.transient, plots=not args.no_plots)
+    for line in stats.summary_lines():
+        print(line)
+    print(f"{sim.state.collisions} collisions in {wall:.1f} s ({sim.state.collisions / wall:.3g} per second); "
+          f"outputs in {args.out}/ ({', '.join(v for k, v in FILES.items() if not (args.no_plots and k.endswith('plot')))})")
+    return 0

@@ -8,6 +8,7 @@ from granhydro.cliutil import dispatch
 #: Sub-command modules, in the order ``--help`` lists them.
 COMMANDS = [
     "dsmc.commands.hcs",
+    "dsmc.commands.run",
 ]
 
 DESCRIPTION = (

@@ -48,6 +48,8 @@ __all__ = [
     "packaged_case",
     "DEFAULT_CASE",
     "EXTENSION_SECTIONS",
+    "DSMCScheme",
+    "DSMCSettings",
 ]
 
 #: The packaged scene ``granhydro run`` runs without a case file.
@@ -213,6 +215,31 @@ class Output:
     progress: bool = field(default=True, metadata=_meta("-", doc="tqdm progress bar"))
 
 
+class DSMCScheme(str, enum.Enum):
+    AUTO = "auto"  # ntc for the boltzmann closure (chi = 1, no collisional transfer), else enskog
+    ENSKOG = "enskog"  # section 4: partner from the cell of a random contact point at distance sigma
+    NTC = "ntc"  # Bird's no-time-counter scheme within collision cells (dilute)
+
+
+@dataclass(frozen=True)
+class DSMCSettings:
+    """The ``[dsmc]`` section: settings of the particle simulation (``granhydro run`` ignores it).
+
+    Validated when the scene is loaded (unknown keys and out-of-range values are refused); the
+    DSMC reads it through :attr:`Scene.dsmc`.  See docs/dsmc_scenes.md.
+    """
+
+    particles: int = field(default=20000, metadata=_meta("-", 100, 10**8, doc="simulated particles per replica"))
+    replicas: int = field(default=1, metadata=_meta("-", 1, 10000, doc="independent replicas (seeds seed, seed+1, ...)"))
+    subcells: int = field(default=1, metadata=_meta("-", 1, 64, doc="collision cells per output cell, per resolved axis"))
+    step: float = field(default=0.1, metadata=_meta("mean free times", 0.0, 1.0, lo_open=True, doc="time step: Enskog collisions per particle per step at the mean density and T_H"))
+    window: float = field(default=1.0, metadata=_meta("1/nu_H (s)", 0.0, None, doc="time window each VTK snapshot averages over (0: one step)"))
+    blocks: int = field(default=4, metadata=_meta("-", 2, 64, doc="sub-blocks per window for single-replica standard errors"))
+    chi_relax: float = field(default=1.0, metadata=_meta("mean free times", 0.0, None, doc="relaxation time of the smoothed cell density chi is evaluated at (0: instantaneous)"))
+    scheme: DSMCScheme = field(default=DSMCScheme.AUTO, metadata=_meta("-", doc="auto | enskog | ntc"))
+    seed: int = field(default=0, metadata=_meta("-", 0, None, doc="seed of the first replica"))
+
+
 @dataclass(frozen=True)
 class Scene:
     material: Material = field(default_factory=Material)
@@ -235,6 +262,11 @@ class Scene:
                 raise SceneError(f"initial.direction = {self.initial.direction!r} is not a resolved axis of a {d}D domain")
         if self.initial.kind is InitialKind.LONGITUDINAL and self.material.alpha == 1.0 and self.initial.branch == 0:
             pass  # the elastic branch 0 is the (neutral) heat mode: allowed
+
+    @property
+    def dsmc(self) -> DSMCSettings:
+        """The validated ``[dsmc]`` section (defaults when absent)."""
+        return _section("dsmc", DSMCSettings, self.extensions.get("dsmc", {}))
 
     # --- derived lengths -------------------------------------------------------------
     def linear(self):
@@ -346,6 +378,8 @@ def scene_from_dict(data: dict) -> Scene:
     if not isinstance(description, str):
         raise SceneError(f"description = {description!r} must be a string")
     ext = {k: data.pop(k) for k in list(data) if k in EXTENSION_SECTIONS}
+    if "dsmc" in ext:
+        _section("dsmc", DSMCSettings, ext["dsmc"])  # refuse a bad [dsmc] before any run
     unknown = [k for k in data if k not in _SECTIONS]
     if unknown:
         raise SceneError(

@@ -1,0 +1,118 @@
+"""``dsmc run``: the inhomogeneous Enskog DSMC of a granhydro scene (case file)."""
+from __future__ import annotations
+
+import argparse
+
+
+def add_parser(sub):
+    p = sub.add_parser(
+        "run",
+        help="run a scene (TOML case file) with the inhomogeneous Enskog DSMC",
+        description=(
+            "Run a granhydro scene with the DSMC (section 4 of Brey, Dufty & Santos 1997): the same case keys as "
+            "granhydro run plus the [dsmc] section (particles, replicas, subcells, step, window, blocks, chi_relax, "
+            "scheme, seed).  Overrides: section.key=value (TOML values), e.g. dsmc.particles=50000.  Writes the "
+            "resolved case, diagnostics.csv (replica means and <col>_stderr when --replicas > 1), window-averaged "
+            "VTK fields with <name>_stderr, and a final checkpoint per replica.  Code units m = sigma = k_B = 1."
+        ),
+    )
+    p.add_argument("items", nargs=argparse.REMAINDER, metavar="CASE.toml [key=value ...]",
+                   help="case file (or a packaged case name, e.g. shear_mode_1d.toml), then overrides section.key=value")
+    _options(p)
+    p.set_defaults(func=run)
+    return p
+
+
+def _options(p):
+    p.add_argument("--particles", type=int, default=None, help="simulated particles per replica (overrides dsmc.particles)")
+    p.add_argument("--replicas", type=int, default=None, help="independent replicas (overrides dsmc.replicas)")
+    p.add_argument("--out", default=None, help="output folder (default: the case's output.dir + '-dsmc')")
+    p.add_argument("--force", action="store_true", help="overwrite an output folder that holds a previous run")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+
+
+def parse_items(args, prog: str):
+    """(case, overrides) from the intermixed remainder; options after the case file are honoured."""
+    from granhydro.cliutil import OneLineParser, UsageError
+
+    rest = OneLineParser(prog=prog)
+    _options(rest)
+    rest.add_argument("items", nargs="*")
+    more = rest.parse_intermixed_args(args.items)
+    for k in ("particles", "replicas", "out", "force", "no_progress"):
+        v = getattr(more, k)
+        if v not in (None, False):
+            setattr(args, k, v)
+    items = list(more.items)
+    if not items or "=" in items[0]:
+        raise UsageError("a case file is required (e.g. shear_mode_1d.toml), then overrides section.key=value")
+    case = items.pop(0)
+    bad = [x for x in items if "=" not in x]
+    if bad:
+        raise UsageError(f"{bad[0]!r} is not an override section.key=value (only one case file may be given)")
+    overrides = list(items)
+    if args.particles is not None:
+        overrides.append(f"dsmc.particles={args.particles}")
+    if args.replicas is not None:
+        overrides.append(f"dsmc.replicas={args.replicas}")
+    return case, overrides
+
+
+def run(args) -> int:
+    import sys
+
+    from granhydro.cliutil import EXIT_RUN_FAILED, UsageError
+    from granhydro.output import OutdirInUse
+    from granhydro.scene import SceneError, load_scene
+
+    from ..scene_run import DSMCError, run_scene
+
+    case, overrides = parse_items(args, "dsmc run")
+    try:
+        scene = load_scene(case, overrides)
+        scene.dsmc  # validated
+    except (SceneError, FileNotFoundError) as exc:
+        raise UsageError(str(exc)) from None
+    out = args.out or (scene.output.dir + "-dsmc")
+    try:
+        summary = run_scene(scene, out, force=args.force, progress=not args.no_progress and scene.output.progress)
+    except OutdirInUse as exc:
+        raise UsageError(str(exc)) from None
+    except DSMCError as exc:
+        print(f"dsmc run: error: {exc} (last good state written to {out})", file=sys.stderr)
+        return EXIT_RUN_FAILED
+    print(
+        f"dsmc run: {summary['replicas']} replica(s) x {summary['particles']} particles ({summary['scheme']}), "
+        f"{summary['steps']} steps, {summary['collisions']} collisions in {summary['wall_time_s']:.1f} s "
+        f"({summary['collisions_per_s']:.3g}/s, {summary['violations']} majorant violations); stopped on "
+        f"{summary['reason']} at s = {summary['scaled_time']:.4g} ({summary['collisions_per_particle']:.4g} "
+        f"collisions/particle); output in {out}"
+    )
+    line = mode_rate_line(scene, summary)
+    if line:
+        print(line)
+    return 0
+
+
+def mode_rate_line(scene, summary) -> str | None:
+    """'seeded mode: lambda = ... +- ... (linear theory ...)' or None without a seeded mode."""
+    import numpy as np
+
+    from ..rates import fit_mode_rate
+    from ..rates import linear_rate
+
+    rows = summary["rows"]
+    if "mode_real" not in rows[0][0]:
+        return None
+    n = min(len(r) for r in rows)
+    s = np.array([rows[0][i]["scaled_time"] for i in range(n)])
+    A = np.array([[r[i]["mode_real"] for i in range(n)] for r in rows])
+    th = np.array([[r[i]["theta_mean"] for i in range(n)] for r in rows])
+    try:
+        fit = fit_mode_rate(s, A, summary["particles"], th)
+    except ValueError as exc:
+        return f"seeded mode: no rate ({exc})"
+    lam = linear_rate(scene)
+    return (f"seeded mode: lambda = {fit.rate:.5g} +- {fit.stderr:.2g} ({fit.error_kind}, {fit.replicas} replicas, "
+            f"s in [{fit.s_from:.3g}, {fit.s_to:.3g}]) per 1/nu_H; linear theory {lam:.5g} "
+            f"({fit.sigmas(lam):.1f} standard errors, {100 * (fit.rate / lam - 1):+.1f} %)")

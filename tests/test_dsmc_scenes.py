@@ -1,0 +1,255 @@
+"""Inhomogeneous DSMC on granhydro scenes: Enskog equilibrium, conservation, shear rate, homogeneous limit, CLI.
+
+Statistical tests use fixed seeds; tolerances are in units of the measured standard error
+(4 sigma) and every test also checks that its error is small enough for the comparison to mean
+something.  Larger runs: tests marked ``validate`` and benchmarks/dsmc_scenes_validation.py.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from granhydro.closures import get_closure, n_from_phi
+from granhydro.scene import SceneError, parse_scene
+
+from dsmc.sampling import CellSampler
+from dsmc.scene_run import SceneDSMC, run_scene
+from dsmc.rates import fit_mode_rate, linear_rate
+
+
+def _scene(body: str, dsmc: str):
+    return parse_scene(body + "\n[output]\nvtk = false\nprogress = false\n[dsmc]\n" + dsmc)
+
+
+def _uniform(alpha, phi, L, cells, closure="carnahan_starling", dim=1):
+    return f"""
+[material]
+alpha = {alpha}
+phi = {phi}
+closure = "{closure}"
+[domain]
+dimension = {dim}
+length = {L}
+length_unit = "sigma"
+cells = {cells}
+[initial]
+kind = "hcs"
+[stop]
+scaled_time = 1000.0
+"""
+
+
+# --- scene section -----------------------------------------------------------------------
+def test_dsmc_section_validated():
+    base = _uniform(1.0, 0.1, 8.0, 4)
+    sc = parse_scene(base + "[dsmc]\nparticles = 5000\nsubcells = 2\nscheme = \"ntc\"\n")
+    assert sc.dsmc.particles == 5000 and sc.dsmc.subcells == 2 and sc.dsmc.scheme.value == "ntc"
+    with pytest.raises(SceneError, match="dsmc.particles"):
+        parse_scene(base + "[dsmc]\nparticles = 5\n")
+    with pytest.raises(SceneError, match="dsmc.bogus is not a known key"):
+        parse_scene(base + "[dsmc]\nbogus = 1\n")
+    with pytest.raises(SceneError, match="dsmc.step"):
+        parse_scene(base + "[dsmc]\nstep = 0\n")
+    with pytest.raises(SceneError, match="dsmc.scheme"):
+        parse_scene(base + "[dsmc]\nscheme = \"fast\"\n")
+
+
+# --- elastic equilibrium: Enskog pressure and collision frequency ---------------------------
+@pytest.mark.parametrize("phi", [0.1, 0.2, 0.3])
+def test_elastic_equilibrium_pressure_and_collision_frequency(phi):
+    """p = n T (1 + 4 phi chi) from kinetic + collisional transfer; frequency 24 phi chi sqrt(T) / sqrt(pi)."""
+    sc = _scene(_uniform(1.0, phi, 6.0, 6), "particles = 10000\nsubcells = 2\nseed = 11\n")
+    sim = SceneDSMC(sc)
+    B = 10
+    sim.sampler = CellSampler(sim.out_grid.ncells, B, sim.n_mean, sim.w_out)
+    steps = 60
+    sim.sampler.reset(steps)
+    for _ in range(steps):
+        sim.step()
+        sim.sample()
+    chi = float(get_closure("carnahan_starling").chi(phi))
+    # pressure: box average per block (blocks of 6 steps ~ 0.6 collisions per particle: nearly independent)
+    per_block = []
+    for b in range(B):
+        f = CellSampler._fields(sim.sampler.sums[b], int(sim.sampler.steps[b]), sim.n_mean, sim.w_out)
+        per_block.append([f["p_star"].mean(), f["P_collisional_diag"].mean()])
+    per_block = np.array(per_block)
+    p_mean, pc_mean = per_block.mean(axis=0)
+    p_err, pc_err = per_block.std(axis=0, ddof=1) / math.sqrt(B)
+    T = 1.0  # elastic: the energy is conserved exactly, T = T0 = 1 (p* is p / (n T))
+    assert abs(p_mean - (1 + 4 * phi * chi) * T) < 4 * p_err, (p_mean, p_err, 1 + 4 * phi * chi)
+    assert abs(pc_mean - 4 * phi * chi * T) < 4 * pc_err
+    assert p_err < 0.01 * p_mean  # the check can fail: errors well below the dense correction
+    # collision frequency per particle
+    nu = sim.collisions_per_particle / sim.time
+    nu_th = 24 * phi * chi * math.sqrt(T) / math.sqrt(math.pi)
+    nu_err = nu / math.sqrt(sim.collisions)
+    assert abs(nu - nu_th) < 4 * nu_err, (nu, nu_th, nu_err)
+    assert nu_err < 0.01 * nu_th
+    assert sim.counters.violations == 0
+
+
+# --- exact conservation -----------------------------------------------------------------------
+def test_mass_and_momentum_conserved_exactly_2d_inelastic():
+    body = """
+[material]
+alpha = 0.8
+phi = 0.15
+[domain]
+dimension = 2
+length = 10.0
+length_unit = "sigma"
+cells = 6
+[initial]
+kind = "noise"
+amplitude = 0.1
+fields = ["u", "rho"]
+cutoff = 2
+[stop]
+scaled_time = 1000.0
+"""
+    sim = SceneDSMC(_scene(body, "particles = 6000\nsubcells = 2\n"))
+    p0 = sim.v.sum(axis=1).copy()
+    scale = float(np.abs(sim.v).sum(axis=0).sum())
+    assert np.all(np.abs(p0) < 1e-12 * scale)  # noise initial state: zero total momentum
+    e0 = 0.5 * float(np.sum(sim.v ** 2))
+    for _ in range(25):
+        sim.step()
+        assert sim.x.shape == (2, 6000) and sim.index.count.sum() == 6000
+        assert np.all((sim.x >= 0) & (sim.x < 10.0))
+    assert sim.collisions > 1000
+    dp = sim.v.sum(axis=1) - p0
+    assert np.all(np.abs(dp) < 1e-12 * scale), dp
+    e1 = 0.5 * float(np.sum(sim.v ** 2))
+    assert e1 < e0  # inelastic: energy lost
+    row = sim.diagnostics()
+    assert row["mass"] == pytest.approx(n_from_phi(0.15) * 100.0, rel=1e-14)
+
+
+def test_elastic_energy_conserved_to_roundoff():
+    sim = SceneDSMC(_scene(_uniform(1.0, 0.2, 6.0, 4), "particles = 3000\n"))
+    e0 = 0.5 * float(np.sum(sim.v ** 2))
+    for _ in range(20):
+        sim.step()
+    assert abs(0.5 * float(np.sum(sim.v ** 2)) - e0) < 1e-11 * e0
+
+
+# --- shear mode against linear theory ------------------------------------------------------------
+SHEAR_DILUTE = """
+[material]
+alpha = {alpha}
+phi = 0.01
+closure = "boltzmann"
+[domain]
+dimension = 1
+length = {L}
+length_unit = "sigma"
+cells = 16
+[initial]
+kind = "shear"
+amplitude = 0.2
+[stop]
+scaled_time = {S}
+"""
+
+
+def _shear_rate(alpha, kl, S, particles, replicas, seed=0):
+    from granhydro.stability import LinearHCS
+
+    lin = LinearHCS(alpha, 0.01, "boltzmann")
+    L = 2 * math.pi * lin.l / kl
+    sc = parse_scene(SHEAR_DILUTE.format(alpha=alpha, L=L, S=S) +
+                     "[output]\nvtk = false\nprogress = false\ndiagnostics_every = 5\n"
+                     f"[dsmc]\nparticles = {particles}\nreplicas = {replicas}\nsubcells = 8\nseed = {seed}\n")
+    res = run_scene(sc, None)
+    rows = res["rows"]
+    s = np.array([r["scaled_time"] for r in rows[0]])
+    A = np.array([[r["mode_real"] for r in rr] for rr in rows])
+    th = np.array([[r["theta_mean"] for r in rr] for rr in rows])
+    return fit_mode_rate(s, A, particles, th), linear_rate(sc)
+
+
+def test_shear_mode_decay_rate_elastic_dilute():
+    """k l = 0.2, elastic, chi = 1 (NTC): lambda = -eta* k^2 of granhydro.stability within 5 % or 4 sigma."""
+    fit, lam = _shear_rate(1.0, 0.2, 25.0, 20000, 8)
+    assert fit.error_kind == "jackknife"
+    assert fit.stderr < 0.05 * abs(lam)
+    assert abs(fit.rate - lam) <= max(0.05 * abs(lam), 4 * fit.stderr), (fit, lam)
+
+
+@pytest.mark.validate
+def test_shear_mode_rate_inelastic_dilute():
+    """alpha = 0.9, k l = 0.1 (unstable: grows) and 0.3 (decays), against the linear theory."""
+    for kl, S in ((0.1, 40.0), (0.3, 30.0)):
+        fit, lam = _shear_rate(0.9, kl, S, 20000, 8)
+        assert abs(fit.rate - lam) <= max(0.05 * abs(lam), 4 * fit.stderr), (kl, fit, lam)
+
+
+# --- homogeneous limit -----------------------------------------------------------------------------
+def test_homogeneous_limit_matches_homogeneous_dsmc():
+    """A uniform 1D box (cells, contact-point partners) against dsmc.hcs: T(t) and a2 at alpha = 0.5."""
+    from dsmc.hcs import HCSConfig, HomogeneousDSMC
+
+    alpha, phi, N, C_end = 0.5, 0.1, 5000, 12.0
+    lnT_s, a2_s, lnT_h, a2_h = [], [], [], []
+    t_end = None
+    for seed in range(3):
+        sc = _scene(_uniform(alpha, phi, 4.0, 4) .replace("scaled_time = 1000.0", f"collisions = {C_end}"),
+                    f"particles = {N}\nseed = {seed}\n")
+        res = run_scene(sc, None)
+        rows = res["rows"][0]
+        C = np.array([r["collisions_per_particle"] for r in rows])
+        t = np.array([r["time"] for r in rows])
+        T = np.array([r["mean_T"] for r in rows])
+        a2 = np.array([r["a2"] for r in rows])
+        t_end = t[-1] if t_end is None else min(t_end, t[-1])
+        lnT_s.append((t, np.log(T)))
+        a2_s.append(a2[C >= 4.0].mean())
+        h = HomogeneousDSMC(HCSConfig(alpha=alpha, phi=phi, particles=N, seed=100 + seed, sample_every=0.25))
+        h.run(C_end + 1.0)
+        ser = h.series()
+        lnT_h.append((ser["time"], ser["log_T"]))
+        a2_h.append(ser["a2"][(ser["collisions_per_particle"] >= 4.0) & (ser["collisions_per_particle"] <= C_end)].mean())
+    t_cmp = 0.95 * t_end
+    ls = np.array([np.interp(t_cmp, t, y) for t, y in lnT_s])
+    lh = np.array([np.interp(t_cmp, t, y) for t, y in lnT_h])
+    d = ls.mean() - lh.mean()
+    err = math.sqrt(ls.var(ddof=1) / 3 + lh.var(ddof=1) / 3)
+    assert abs(d) < max(4 * err, 0.01 * abs(lh.mean())), (d, err, lh.mean())
+    da2 = np.mean(a2_s) - np.mean(a2_h)
+    err2 = math.sqrt(np.var(a2_s, ddof=1) / 3 + np.var(a2_h, ddof=1) / 3)
+    assert abs(da2) < 4 * err2 + 1e-3, (np.mean(a2_s), np.mean(a2_h), err2)
+    assert np.mean(a2_h) > 0.03  # alpha = 0.5: a2 ~ 0.05 (first Sonine), clearly resolved
+
+
+# --- CLI -----------------------------------------------------------------------------------------
+def test_cli_run_writes_outputs_and_refuses_bad_input(tmp_path, capsys):
+    from dsmc.cli import main
+
+    case = tmp_path / "c.toml"
+    case.write_text(SHEAR_DILUTE.format(alpha=0.9, L=300.0, S=1.0) + "[output]\nsnapshot_interval = 0.5\n"
+                    "[dsmc]\nparticles = 2000\nsubcells = 2\nwindow = 0.4\n")
+    out = tmp_path / "o"
+    assert main(["run", str(case), "dsmc.particles=5", "--out", str(out)]) == 2
+    assert not out.exists()
+    assert "dsmc.particles" in capsys.readouterr().err
+    assert main(["run", str(case), "--replicas", "2", "--out", str(out), "--no-progress"]) == 0
+    msg = capsys.readouterr().out
+    assert "2 replica(s) x 2000 particles" in msg
+    from granhydro.output import read_csv
+
+    cols, meta = read_csv(out / "diagnostics.csv")
+    assert "mode_real_stderr" in cols and meta["alpha"] == "0.9" and meta["closure"] == "boltzmann"
+    assert (out / "replica_001" / "diagnostics.csv").exists()
+    vtrs = sorted(out.glob("fields_*.vtr"))
+    assert len(vtrs) == 3
+    import pyvista as pv
+
+    g = pv.read(vtrs[-1])
+    for name in ("n", "T", "U", "p", "count", "n_stderr", "T_stderr", "q_kinetic", "P_collisional_diag"):
+        assert name in g.cell_data.keys(), name
+    assert np.all(np.isfinite(g.cell_data["n_stderr"]))
+    # a second run into the same folder is refused without --force
+    assert main(["run", str(case), "--out", str(out), "--no-progress"]) == 2

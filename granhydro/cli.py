@@ -12,6 +12,8 @@ COMMANDS = [
     "granhydro.commands.run",
     "granhydro.commands.plot",
     "granhydro.commands.render",
+    "granhydro.commands.sweep",
+    "granhydro.commands.compare",
 ]
 
 DESCRIPTION = (

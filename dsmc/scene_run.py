@@ -667,4 +667,12 @@ def run_scene(scene: Scene, out: str | Path | None, *, force: bool = False, prog
                 series.add(p.name, snap.time, snap.scaled_time, step=snap.step,
                            collisions_per_particle=snap.collisions_per_particle)
     summary["combiner"] = combiner
+    last = len(combiner) - 1
+    if last >= 0:
+        mean, err, Rl = combiner.result(last)
+        if Rl < 2:  # one replica: the last window's block errors
+            _, err, _ = sims0.window()
+        ex = combiner.extra[last]
+        summary["final"] = make_snapshot(sims0, mean, err, int(ex["steps"]), Rl, int(ex["step"]), float(ex["time"]),
+                                         float(ex["scaled_time"]), float(ex["collisions_per_particle"]))
     return summary

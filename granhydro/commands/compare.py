@@ -1,0 +1,215 @@
+"""``granhydro compare``: the same scene with the hydrodynamic solver and the DSMC, side by side."""
+from __future__ import annotations
+
+import argparse
+
+
+def add_parser(sub):
+    p = sub.add_parser(
+        "compare",
+        help="run a scene with the hydrodynamics and the DSMC; plot and tabulate both",
+        description=(
+            "Run CASE with granhydro's solver (OUT/hydro) and with dsmc (OUT/dsmc), then plot side by side the seeded "
+            "mode's amplitude against collisions per particle (with the linear-theory line), T(t) and the final fields, "
+            "write OUT/compare.csv and print the measured rates with their errors.  Overrides section.key=value apply "
+            "to both runs (e.g. initial.amplitude=0.1: the DSMC needs amplitudes well above its noise 1/sqrt(N))."
+        ),
+    )
+    p.add_argument("items", nargs=argparse.REMAINDER, metavar="CASE.toml [key=value ...]",
+                   help="case file (or a packaged case name), then overrides section.key=value")
+    _options(p)
+    p.set_defaults(func=run)
+    return p
+
+
+def _options(p):
+    p.add_argument("--particles", type=int, default=None, help="DSMC particles per replica (overrides dsmc.particles)")
+    p.add_argument("--replicas", type=int, default=None, help="DSMC replicas (overrides dsmc.replicas)")
+    p.add_argument("--out", default=None, help="output folder (default: the case's output.dir + '-compare')")
+    p.add_argument("--force", action="store_true", help="overwrite an output folder that holds a previous comparison")
+    p.add_argument("--no-progress", action="store_true", help="no progress bars")
+
+
+def hydro_rate(s, A, s_skip: float = 2.0) -> float:
+    """Least-squares slope of ln A against s for s >= s_skip (the solver is deterministic)."""
+    import numpy as np
+
+    s, A = np.asarray(s, float), np.asarray(A, float)
+    ok = (s >= s_skip) & (A > 0)
+    if np.count_nonzero(ok) < 3:
+        return float("nan")
+    return float(np.polyfit(s[ok], np.log(A[ok]), 1)[0])
+
+
+def run(args) -> int:
+    import math
+    from pathlib import Path
+
+    import numpy as np
+
+    from dsmc.commands.run import parse_items
+    from dsmc.rates import fit_mode_rate, linear_rate
+    from dsmc.scene_run import DSMCError, run_scene
+
+    from ..cliutil import EXIT_RUN_FAILED, UsageError
+    from ..output import OutdirInUse, write_csv
+    from ..scene import SceneError, load_scene
+    from ..solver import Simulation, SimulationError
+
+    case, overrides = parse_items(args, "granhydro compare")
+    try:
+        scene = load_scene(case, overrides)
+        scene.dsmc
+    except (SceneError, FileNotFoundError) as exc:
+        raise UsageError(str(exc)) from None
+    if scene.domain.dimension == 0:
+        raise UsageError("domain.dimension = 0: compare needs a periodic box (dimension 1 to 3)")
+    out = Path(args.out or (scene.output.dir + "-compare"))
+    if out.exists() and any(out.iterdir()) and not args.force:
+        raise UsageError(f"{out} is not empty; use --force to overwrite")
+    progress = not args.no_progress and scene.output.progress
+    try:
+        sim = Simulation(scene)
+        hsum = sim.run(out=out / "hydro", progress=progress, force=True)
+        dsum = run_scene(scene, out / "dsmc", force=True, progress=progress)
+    except OutdirInUse as exc:
+        raise UsageError(str(exc)) from None
+    except (SimulationError, DSMCError) as exc:
+        import sys
+
+        print(f"granhydro compare: error: {exc}", file=sys.stderr)
+        return EXIT_RUN_FAILED
+    H = sim.history_columns()
+    H = {k: np.asarray(v, dtype=float) for k, v in H.items()}
+    rows = dsum["rows"]
+    n = min(len(r) for r in rows)
+    D = {k: np.array([[r[i][k] for i in range(n)] for r in rows], dtype=float) for k in rows[0][0]}
+    R = len(rows)
+
+    def mean_err(k):
+        a = D[k]
+        return a.mean(axis=0), (a.std(axis=0, ddof=1) / math.sqrt(R) if R > 1 else np.full(a.shape[1], np.nan))
+
+    lam_th = linear_rate(scene)
+    table = {"quantity": [], "linear_theory": [], "hydro": [], "dsmc": [], "dsmc_stderr": []}
+    lines = []
+    has_mode = "mode_real" in D
+    if has_mode:
+        lam_h = hydro_rate(H["scaled_time"], H["mode_amplitude"])
+        try:
+            fit = fit_mode_rate(D["scaled_time"][0], D["mode_real"], dsum["particles"], D["theta_mean"])
+            lam_d, lam_de = fit.rate, fit.stderr
+        except ValueError as exc:
+            lam_d = lam_de = float("nan")
+            lines.append(f"dsmc: no rate ({exc})")
+        table["quantity"].append("mode_rate_per_nu_H")
+        table["linear_theory"].append(lam_th)
+        table["hydro"].append(lam_h)
+        table["dsmc"].append(lam_d)
+        table["dsmc_stderr"].append(lam_de)
+        lines.append(f"seeded mode rate (1/nu_H): linear theory {lam_th:.5g}; hydro {lam_h:.5g}; "
+                     f"dsmc {lam_d:.5g} +- {lam_de:.2g} ({R} replicas x {dsum['particles']} particles)")
+    # cooling: d ln T / ds of the mean temperature
+    def slope(s, T):
+        ok = np.isfinite(T) & (T > 0)
+        return float(np.polyfit(s[ok], np.log(T[ok]), 1)[0]) if np.count_nonzero(ok) > 2 else float("nan")
+
+    zs = -float(sim.hcs.zeta_star)
+    Td = D["mean_T"]
+    per = [slope(D["scaled_time"][0], Td[r]) for r in range(R)]
+    table["quantity"].append("dlnT_ds")
+    table["linear_theory"].append(zs)
+    table["hydro"].append(slope(H["scaled_time"], H["mean_T"]))
+    table["dsmc"].append(float(np.mean(per)))
+    table["dsmc_stderr"].append(float(np.std(per, ddof=1) / math.sqrt(R)) if R > 1 else float("nan"))
+    lines.append(f"cooling d ln T/ds: Haff {zs:.5g}; hydro {table['hydro'][-1]:.5g}; dsmc {table['dsmc'][-1]:.5g} "
+                 f"+- {table['dsmc_stderr'][-1]:.2g}")
+    from ..output import run_metadata
+
+    meta = run_metadata(sim.alpha, scene.material.phi, sim.closure, T0=sim.T_ref, replicas=R,
+                        particles=dsum["particles"], scheme=dsum["scheme"],
+                        rates="per unit scaled time s (1/nu_H); dsmc_stderr: jackknife over replicas")
+    write_csv(out / "compare.csv", table, meta)
+    _plots(out, scene, sim, H, D, mean_err, lam_th, dsum, has_mode)
+    print(f"granhydro compare: hydro {hsum['steps']} steps ({hsum['wall_time_s']:.1f} s), dsmc {dsum['steps']} steps x "
+          f"{R} replicas ({dsum['wall_time_s']:.1f} s); outputs in {out}")
+    for line in lines:
+        print(line)
+    return 0
+
+
+def _plots(out, scene, sim, H, D, mean_err, lam_th, dsum, has_mode):
+    import math
+
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    import numpy as np
+
+    from ..output import atomic_path
+
+    title = f"alpha = {scene.material.alpha}, phi = {scene.material.phi}, {scene.material.closure}"
+    if has_mode:
+        fig, ax = plt.subplots(figsize=(6, 4))
+        C_h = H["collisions_per_particle"]
+        ax.semilogy(C_h, H["mode_amplitude"], "-", label="hydro (granhydro run)")
+        m, e = mean_err("mode_real")
+        C_d = D["collisions_per_particle"].mean(axis=0)
+        ax.errorbar(C_d, np.abs(m), yerr=e, fmt=".", ms=3, label=f"DSMC ({D['mode_real'].shape[0]} replicas)")
+        s = H["scaled_time"]
+        A0 = H["mode_amplitude"][0]
+        ax.semilogy(C_h, A0 * np.exp(lam_th * s), "k--", lw=1, label=f"linear theory, lambda = {lam_th:.4g}")
+        ax.set_xlabel("collisions per particle")
+        ax.set_ylabel("seeded mode amplitude (scaled)")
+        ax.set_title(title, fontsize=9)
+        ax.legend(fontsize=8)
+        with atomic_path(out / "compare_mode.png") as p:
+            fig.savefig(p, dpi=120, bbox_inches="tight", format="png")
+        plt.close(fig)
+    fig, ax = plt.subplots(figsize=(6, 4))
+    ax.loglog(H["time"] + 1e-300, H["mean_T"], "-", label="hydro")
+    m, e = mean_err("mean_T")
+    t = D["time"][0]
+    ax.errorbar(t, m, yerr=e, fmt=".", ms=3, label="DSMC")
+    ax.loglog(t, sim.hcs.temperature(t), "k--", lw=1, label="Haff")
+    ax.set_xlabel("time t (code units)")
+    ax.set_ylabel("mean T")
+    ax.set_title(title, fontsize=9)
+    ax.legend(fontsize=8)
+    with atomic_path(out / "compare_T.png") as p:
+        fig.savefig(p, dpi=120, bbox_inches="tight", format="png")
+    plt.close(fig)
+    final = dsum.get("final")
+    if final is None:
+        return
+    hs = sim.snapshot()
+    d = final.dimension
+    names = ["n", "T", "U"]
+    fig, axes = plt.subplots(1, 3, figsize=(13, 3.6)) if d == 1 else plt.subplots(2, 3, figsize=(12, 7))
+    if d == 1:
+        xh = (np.arange(hs.shape[0]) + 0.5) * hs.lengths[0] / hs.shape[0]
+        xd = (np.arange(final.shape[0]) + 0.5) * final.lengths[0] / final.shape[0]
+        for ax, k in zip(axes, names):
+            a_h, a_d, e_d = hs.cell_data[k], final.cell_data[k], final.cell_data[k + "_stderr"]
+            if a_h.ndim == 2:  # a vector: the component with the largest variation
+                j = int(np.argmax(np.ptp(a_h, axis=0)))
+                a_h, a_d, e_d, k = a_h[:, j], a_d[:, j], e_d[:, j], f"U_{'xyz'[j]}"
+            ax.plot(xh, a_h, "-", label="hydro")
+            ax.errorbar(xd, a_d, yerr=e_d, fmt=".", label="DSMC (window mean)")
+            ax.set_xlabel("x (sigma)")
+            ax.set_ylabel(k)
+        axes[0].legend(fontsize=8)
+    else:
+        sl = (slice(None), slice(None)) + (0,) * (d - 2)
+        for col, k in enumerate(["n", "T", "theta"]):
+            for row, (snap, lab) in enumerate(((hs, "hydro"), (final, "DSMC"))):
+                ax = axes[row, col]
+                im = ax.imshow(np.asarray(snap.cell_data[k])[sl].T, origin="lower",
+                               extent=(0, snap.lengths[0], 0, snap.lengths[1]))
+                ax.set_title(f"{lab}: {k}", fontsize=9)
+                fig.colorbar(im, ax=ax, shrink=0.8)
+    fig.suptitle(f"final fields at s = {final.scaled_time:.3g}; {title}", fontsize=9)
+    with atomic_path(out / "compare_fields.png") as p:
+        fig.savefig(p, dpi=110, bbox_inches="tight", format="png")
+    plt.close(fig)

@@ -253,3 +253,55 @@ def test_cli_run_writes_outputs_and_refuses_bad_input(tmp_path, capsys):
     assert np.all(np.isfinite(g.cell_data["n_stderr"]))
     # a second run into the same folder is refused without --force
     assert main(["run", str(case), "--out", str(out), "--no-progress"]) == 2
+
+
+def enskog_shear_viscosity(phi: float) -> float:
+    """Elastic Enskog shear viscosity (m = sigma = T = 1), independent of granhydro.closures' kinetic-model form:
+    eta = eta0 [1/chi + 0.8 b rho + 0.7614 chi (b rho)^2], b rho = 4 phi, eta0 = 1.016 (5/16) / sqrt(pi)."""
+    chi = (1 - phi / 2) / (1 - phi) ** 3
+    eta0 = 1.016 * 5.0 / (16.0 * math.sqrt(math.pi))
+    return eta0 * (1 / chi + 0.8 * 4 * phi + 0.7614 * chi * (4 * phi) ** 2)
+
+
+@pytest.mark.validate
+def test_shear_mode_rate_dense_enskog():
+    """phi = 0.2, elastic: the dense DSMC decays with the full Enskog viscosity (not the paper's kinetic-model
+    coefficients, which are 25 % lower here; see docs/verification.md)."""
+    from granhydro.closures import collision_frequency
+    from granhydro.stability import LinearHCS
+
+    phi, kl = 0.2, 0.2
+    lin = LinearHCS(1.0, phi)
+    L = 2 * math.pi * lin.l / kl
+    sc = parse_scene(f"""
+[material]
+alpha = 1.0
+phi = {phi}
+[domain]
+dimension = 1
+length = {L}
+length_unit = "sigma"
+cells = 16
+[initial]
+kind = "shear"
+amplitude = 0.2
+[stop]
+scaled_time = 25.0
+[output]
+vtk = false
+progress = false
+diagnostics_every = 5
+[dsmc]
+particles = 20000
+replicas = 8
+subcells = 3
+""")
+    res = run_scene(sc, None)
+    rows = res["rows"]
+    s = np.array([r["scaled_time"] for r in rows[0]])
+    A = np.array([[r["mode_real"] for r in rr] for rr in rows])
+    fit = fit_mode_rate(s, A, 20000)
+    n = n_from_phi(phi)
+    nu = float(collision_frequency(n, 1.0)) / (5 * 1.016 / 4)
+    lam_E = -enskog_shear_viscosity(phi) * nu * kl ** 2 / (2 * n)
+    assert abs(fit.rate - lam_E) <= max(0.05 * abs(lam_E), 4 * fit.stderr), (fit, lam_E)

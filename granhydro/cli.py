@@ -14,6 +14,7 @@ COMMANDS = [
     "granhydro.commands.plot",
     "granhydro.commands.render",
     "granhydro.commands.sweep",
+    "granhydro.commands.compare",
 ]
 
 DESCRIPTION = (

@@ -51,10 +51,28 @@ STUDIES = [
      "grid": {"numerics.time_scheme": ["ssprk3", "ssprk2"], "numerics.collision_dt": [0.25, 0.5, 1.0, 2.0]}},
     {"name": "haff_collision_dt", "family": "haff", "fixed": ["stop.scaled_time=50"],
      "grid": {"numerics.time_scheme": ["ssprk3", "ssprk2", "euler"], "numerics.collision_dt": [0.1, 0.2, 0.4, 0.8, 1.6]}},
-    # fipy-imex (when on main):
-    # {"name": "shear_fipy", "family": "shear", "fixed": ["numerics.scheme=fipy_implicit"],
-    #  "grid": {"numerics.sweeps": [1, 2, 4], "numerics.tolerance": [1e-4, 1e-6, 1e-8]}},
+    # the FiPy implicit path (numerics.time_scheme = fipy_imex), same scene and grid as shear_fourier:
+    # its error is reported against the eigenvalue (grid-dominated) and against the ssprk3 rate on the
+    # same 32 cells at fourier 0.125 ("discrete" error: time + sweeps + linear solver).
+    {"name": "shear_fipy_sweeps", "family": "shear", "fixed": ["domain.cells=32", "numerics.time_scheme=fipy_imex"],
+     "grid": {"numerics.sweeps": [1, 2, 4]}},
+    {"name": "shear_fipy_tolerance", "family": "shear", "fixed": ["domain.cells=32", "numerics.time_scheme=fipy_imex"],
+     "grid": {"numerics.tolerance": [1e-6, 1e-8, 1e-10, 1e-12]}},
+    {"name": "shear_fipy_solver", "family": "shear", "fixed": ["domain.cells=32", "numerics.time_scheme=fipy_imex"],
+     "grid": {"numerics.solver": ["bicgstab", "lu"]}},
+    {"name": "shear_fipy_step", "family": "shear", "fixed": ["domain.cells=32", "numerics.time_scheme=fipy_imex"],
+     "grid": {"numerics.cfl": [0.25, 0.5, 1.0, 1.5]}},
+    {"name": "haff_fipy", "family": "haff", "fixed": ["stop.scaled_time=50", "numerics.time_scheme=fipy_imex"],
+     "grid": {"numerics.sweeps": [1, 2], "numerics.collision_dt": [0.1, 0.2, 0.4, 0.8, 1.6]}},
 ]
+if QUICK:
+    STUDIES = [st for st in STUDIES if not st["name"].startswith("shear_fipy")] + [
+        {"name": "shear_fipy_sweeps", "family": "shear", "fixed": ["domain.cells=32", "numerics.time_scheme=fipy_imex"],
+         "grid": {"numerics.sweeps": [1, 2]}}]
+#: the ssprk3 run whose rate is the discrete reference of the fipy_imex shear studies
+DISCRETE_REF = ("shear_fourier", "numerics.time_scheme=ssprk3 numerics.fourier=0.125")
+KNOBS = ("domain.cells", "numerics.time_scheme", "numerics.convection", "numerics.cfl", "numerics.fourier",
+         "numerics.collision_dt", "numerics.sweeps", "numerics.tolerance", "numerics.solver")
 FAMILIES = {"shear": "shear_mode_1d.toml", "heat": "heat_mode_1d.toml", "haff": "hcs.toml"}
 
 
@@ -95,11 +113,16 @@ def run_studies() -> list[dict]:
             ov = list(st["fixed"]) + [f"{k}={v}" for k, v in zip(keys, combo)]
             r = measure(st["family"], ov)
             row = {"study": st["name"], "family": st["family"], "settings": " ".join(ov)}
-            for k in ("domain.cells", "numerics.time_scheme", "numerics.convection", "numerics.cfl", "numerics.fourier", "numerics.collision_dt"):
+            for k in KNOBS:
                 row[k.split(".")[1]] = next((o.split("=")[1] for o in ov if o.startswith(k + "=")), "default")
             row.update(r)
             rows.append(row)
-            print(f"{st['name']:18s} {row['settings']:70s} err {r['error']:.3e}  wall {r['wall_s']:.3f} s  dt* {r['dt_scaled']:.3g}", flush=True)
+            print(f"{st['name']:20s} {row['settings']:70s} err {r['error']:.3e}  wall {r['wall_s']:.3f} s  dt* {r['dt_scaled']:.3g}", flush=True)
+    ref = next((r for r in rows if r["study"] == DISCRETE_REF[0] and r["settings"].endswith(DISCRETE_REF[1])), None)
+    for r in rows:
+        r["discrete_error"] = (abs(r["value"] / ref["value"] - 1.0) if ref is not None and r["family"] == "shear"
+                               and "fipy" in r["study"] else float("nan"))
+        r["wall_ratio_vs_ssprk3"] = r["wall_s"] / ref["wall_s"] if ref is not None and r["family"] == "shear" else float("nan")
     return rows
 
 
@@ -134,6 +157,13 @@ def fit(rows):
         e = np.array([r["error"] for r in sel])
         p, lnA = np.polyfit(np.log(c), np.log(e), 1)
         models["haff_" + scheme] = {"A_per_50s": float(np.exp(lnA)), "p": float(p)}
+    for sw in ("1", "2"):
+        sel = [r for r in rows if r["study"] == "haff_fipy" and r["sweeps"] == sw]
+        if len(sel) >= 2:
+            c = np.array([float(r["collision_dt"]) for r in sel])
+            e = np.array([r["error"] for r in sel])
+            p, lnA = np.polyfit(np.log(c), np.log(e), 1)
+            models[f"haff_fipy_imex_sweeps{sw}"] = {"A_per_50s": float(np.exp(lnA)), "p": float(p)}
     return models
 
 
@@ -149,7 +179,7 @@ def plots(rows):
             rs = [r for r in sel if r[group] == g]
             ax.loglog([r[xkey] for r in rs], [r["error"] for r in rs], "o-", ms=3, label=f"{label} {g}")
 
-    fig, axs = plt.subplots(1, 3, figsize=(11, 3.4))
+    fig, axs = plt.subplots(1, 4, figsize=(14.5, 3.4))
     panel(axs[0], "shear_cells", "study", "wall_s", "shear, N =")
     panel(axs[0], "heat_cells", "convection", "wall_s", "heat,")
     axs[0].set(xlabel="wall time (s, shared 2 cores)", ylabel="relative rate error", title="cells per wavelength 8..64")
@@ -157,7 +187,21 @@ def plots(rows):
     panel(axs[1], "heat_collision_dt", "time_scheme", "wall_s", "heat collision_dt,")
     axs[1].set(xlabel="wall time (s)", title="time step (32 cells)")
     panel(axs[2], "haff_collision_dt", "time_scheme", "steps", "Haff,")
+    panel(axs[2], "haff_fipy", "sweeps", "steps", "Haff fipy_imex, sweeps")
     axs[2].set(xlabel="steps (to s = 50)", ylabel="|T/T_Haff - 1|", title="Haff's law, collision_dt 0.1..1.6")
+    # error vs cost, explicit vs implicit, shear mode on the same 32 cells
+    ax = axs[3]
+    ex = [r for r in rows if r["study"] == "shear_fourier" and r["time_scheme"] == "ssprk3"]
+    ax.loglog([r["wall_s"] for r in ex], [max(abs(r["value"] / ex[0]["value"] - 1), 1e-12) for r in ex], "ks-", ms=3,
+              label="ssprk3, fourier 0.125..1 (vs its finest)")
+    for study, key, mk in (("shear_fipy_sweeps", "sweeps", "o"), ("shear_fipy_tolerance", "tolerance", "^"),
+                           ("shear_fipy_solver", "solver", "D"), ("shear_fipy_step", "cfl", "v")):
+        rs = [r for r in rows if r["study"] == study]
+        if rs:
+            ax.loglog([r["wall_s"] for r in rs], [max(r["discrete_error"], 1e-12) for r in rs], mk + "-", ms=4,
+                      label=f"fipy_imex {key} " + ",".join(str(r[key]) for r in rs))
+    ax.set(xlabel="wall time (s)", ylabel="rate error vs ssprk3 (same grid)", title="shear, 32 cells: time+solver error")
+    ax.axhline(1.1e-3, color="r", lw=0.7, ls="-.", label="grid error (both)")
     for ax in axs:
         ax.axhline(1e-2, color="0.6", lw=0.7, ls="--")
         ax.axhline(1e-3, color="0.6", lw=0.7, ls=":")

@@ -238,6 +238,10 @@ class DSMCScheme(str, enum.Enum):
     NTC = "ntc"  # Bird's no-time-counter scheme within collision cells (dilute)
 
 
+#: Smallest mean number of DSMC particles per collision cell ``dsmc run`` accepts (docs/accuracy.md).
+DSMC_MIN_PER_CELL = 2
+
+
 @dataclass(frozen=True)
 class DSMCSettings:
     """The ``[dsmc]`` section: settings of the particle simulation (``granhydro run`` ignores it).
@@ -284,7 +288,18 @@ class Scene:
     @property
     def dsmc(self) -> DSMCSettings:
         """The validated ``[dsmc]`` section (defaults when absent)."""
-        return _section("dsmc", DSMCSettings, self.extensions.get("dsmc", {}))
+        cfg = _section("dsmc", DSMCSettings, self.extensions.get("dsmc", {}))
+        d = self.domain.dimension
+        if d:
+            ncoll = math.prod(self.domain.shape()) * cfg.subcells ** d
+            if cfg.particles < DSMC_MIN_PER_CELL * ncoll:
+                raise SceneError(
+                    f"dsmc.particles = {cfg.particles} is below the valid minimum {DSMC_MIN_PER_CELL} x collision cells = "
+                    f"{DSMC_MIN_PER_CELL * ncoll} ({math.prod(self.domain.shape())} cells x subcells {cfg.subcells}^{d}): "
+                    f"with fewer than {DSMC_MIN_PER_CELL} particles per collision cell a cell's density is one particle's "
+                    "weight (chi out of range) and the cell temperatures are biased; raise dsmc.particles or lower "
+                    "domain.cells / dsmc.subcells (docs/accuracy.md)")
+        return cfg
 
     # --- derived lengths -------------------------------------------------------------
     def linear(self):

@@ -266,7 +266,7 @@ def plots(hrows, srows):
                 fmt="o-", ms=3, capsize=2, label="DSMC - theory")
     x = np.linspace(0, max(r["cell_over_l"] for r in sel) * 1.05, 50)
     # Alexander-Garcia-Alder: eta(dx) = eta (1 + 8/(45 pi) (dx/lambda)^2), lambda = hard-sphere mean free path
-    ax.plot(x, 8 / (45 * math.pi) * (x * LAMBDA_OVER_L) ** 2, "k--", lw=0.8, label="Alexander-Garcia-Alder")
+    ax.plot(x, 8 / (45 * math.pi) * (x / LAMBDA_OVER_L) ** 2, "k--", lw=0.8, label="Alexander-Garcia-Alder")
     ax.axhline(0, color="0.6", lw=0.7)
     ax.set(xlabel="collision cell / l", ylabel="relative rate error", title="cell size (N = 2e4, 4 replicas)")
     for a in axs:

@@ -5,15 +5,17 @@ Code units ``m = sigma = k_B = 1``; physical time in units of
 
 Run-loop order of one step (fixed):
 
-1. time step: ``tau = step / omega_E(T)`` (``step`` = nominal collisions per
-   particle per step, ``omega_E = 4 sqrt(pi) chi n sqrt(T)``);
+1. time step: ``tau = step / (r omega_E(T))`` (``step`` = collisions per
+   particle per step, ``omega_E = 4 sqrt(pi) chi n sqrt(T)``, ``r`` a running
+   average of the measured to Enskog-Maxwellian collision rate, ~1);
 2. majorant ``g_max = 2 v_max`` (``v_max`` a bound on every speed, the mean
    velocity being zero), Poisson number of candidate pairs
    (:func:`dsmc.collisions.candidate_rate`);
 3. candidates processed in order (:func:`dsmc.collisions.process_candidates`);
 4. bookkeeping: energy, collisions, physical time;
-5. rescale velocities to ``T = 1`` when the internal ``T`` fell below
-   ``rescale_below`` (exact);
+5. when the internal ``T`` fell below ``rescale_below``: subtract the mean
+   velocity (round-off drift, which cooling would otherwise amplify as
+   ``T^-1/2``) and rescale velocities to ``T = 1`` (exact for hard spheres);
 6. every ``sample_every`` collisions per particle, a :class:`Sample` is taken
    (read-only; writers consume samples).
 
@@ -199,7 +201,9 @@ class HomogeneousDSMC:
         cfg, st = self.config, self.state
         N = st.n_particles
         T_s = self.internal_T
-        tau = cfg.step / (self.omega_coef * math.sqrt(T_s))
+        # nominal Enskog rate times the measured ratio (exact scheme: tau only sets the work per step)
+        ratio = st.extra.get("omega_ratio", 1.0)
+        tau = cfg.step / (ratio * self.omega_coef * math.sqrt(T_s))
         g_max = 2.0 * math.sqrt(self._vmax2)
         m = int(st.rng.poisson(candidate_rate(self.chi_n, g_max, N, cfg.direction) * tau))
         cand = draw_candidates(st.rng, N, m)
@@ -213,11 +217,18 @@ class HomogeneousDSMC:
         self._expected_since += self.omega_coef * math.sqrt(T_s) * tau * f
         st.time += tau * math.exp(-st.log_scale)
         st.collisions += rs.accepted
+        measured = 2.0 * rs.accepted / N / (self.omega_coef * math.sqrt(T_s) * tau)
+        st.extra["omega_ratio"] = min(4.0, max(0.05, 0.9 * ratio + 0.1 * measured))
         st.step += 1
         self.steps_taken += 1
         self.counters.add(rs)
         if T_e < cfg.rescale_below:
-            st.rescale(1.0 / math.sqrt(T_e))
+            # Remove the centre-of-mass velocity (round-off only: collisions conserve momentum, but
+            # cooling does not damp it, so relative to the thermal speed it grows as T^-1/2), then
+            # rescale to T = 1.
+            st.v -= st.v.mean(axis=1, keepdims=True)
+            self._refresh()
+            st.rescale(1.0 / math.sqrt(self.internal_T))
             self._refresh()
         return rs
 
@@ -231,7 +242,7 @@ class HomogeneousDSMC:
         m2 = float(sp2.mean())
         m4 = float(np.dot(sp2, sp2)) / N
         # exact bookkeeping refresh while we have the speeds
-        self._energy = 0.5 * m2 * N
+        self._energy = 0.5 * float(sp2.sum())
         self._vmax2 = float(sp2.max())
         T_int = m2 / 3.0
         c2 = sp2 / (2.0 * T_int)  # (V / v0)^2

@@ -141,7 +141,7 @@ def test_equal_speeds_relax_to_maxwellian():
 # --------------------------------------------------------------------------- collision frequency
 @pytest.mark.parametrize("alpha,phi", [(1.0, 0.01), (1.0, 0.2), (0.5, 0.2)])
 def test_collision_frequency_matches_enskog(alpha, phi):
-    sim, st = run(alpha, particles=20_000, collisions=40.0, phi=phi, seed=7)
+    sim, st = run(alpha, particles=20_000, collisions=70.0, phi=phi, seed=7)
     theory = st.frequency_ratio_theory  # 1 - a2/16 with the measured a2
     assert st.frequency_ratio.stderr < 0.002
     assert abs(st.frequency_ratio.mean - theory) < NSIG * st.frequency_ratio.stderr

@@ -27,6 +27,9 @@ def add_parser(sub) -> None:
     p.add_argument("--out", type=Path, default=Path("dsmc_hcs"), help="output folder, default ./dsmc_hcs")
     p.add_argument("--no-plots", action="store_true", help="skip the PNG plots")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    from granhydro.sweep.replicas import add_distributed_options
+
+    add_distributed_options(p)  # --replicas R [--scheduler ADDRESS | --workers N]
     p.set_defaults(func=run)
 
 
@@ -48,6 +51,8 @@ def run(args: argparse.Namespace) -> int:
     if args.out.exists() and not args.out.is_dir():
         raise ValueError(f"out = '{args.out}' exists and is not a folder")
 
+    if getattr(args, "replicas", 1) > 1:
+        return run_ensemble(args, cfg)
     sim = HomogeneousDSMC(cfg)
     bar = tqdm(total=args.collisions, unit="coll/particle", disable=args.no_progress, dynamic_ncols=True,
                bar_format="{l_bar}{bar}| {n:.1f}/{total:.0f} coll/particle [{elapsed}<{remaining}{postfix}]")
@@ -75,3 +80,60 @@ def run(args: argparse.Namespace) -> int:
     print(f"{sim.state.collisions} collisions in {wall:.1f} s ({sim.state.collisions / wall:.3g} per second); "
           f"outputs in {args.out}/ ({', '.join(v for k, v in FILES.items() if not (args.no_plots and k.endswith('plot')))})")
     return 0
+
+
+#: Estimates combined over replicas (keys of HCSStatistics.as_dict()).
+ENSEMBLE_KEYS = ("a2", "tail_ratio_3v0", "cooling_rate_per_collision", "collision_frequency_ratio")
+
+
+def one_replica(cfg, collisions: float, transient, out: str, plots: bool) -> dict:
+    """Run one replica (a module-level function, so it can go to Dask workers) and write its folder."""
+    from ..hcs import HomogeneousDSMC
+    from ..output import write_all
+
+    sim = HomogeneousDSMC(cfg)
+    sim.run(collisions)
+    stats = write_all(sim, Path(out), transient, plots=plots).as_dict()
+    return {"seed": cfg.seed, "collisions": sim.state.collisions, **{k: stats[k] for k in ENSEMBLE_KEYS},
+            "theory": {k: stats[k + "_theory"] if k + "_theory" in stats else stats.get(k + "_first_sonine")
+                       for k in ENSEMBLE_KEYS}}
+
+
+def run_ensemble(args: argparse.Namespace, cfg) -> int:
+    """``--replicas R``: replicas with seeds SEED..SEED+R-1, each in OUT/replica_SEED, combined."""
+    import dataclasses
+    import functools
+    import json
+
+    from granhydro.output import atomic_write_text, run_metadata, write_csv
+    from granhydro.sweep.replicas import client_from_args, combine_replicas, replica_seeds, run_replicas
+
+    seeds = replica_seeds(args.seed, args.replicas)
+    out = Path(args.out)
+    tasks = [dataclasses.replace(cfg, seed=s) for s in seeds]
+    with client_from_args(args, tasks=len(seeds)) as client:
+        results = run_replicas(
+            functools.partial(_replica_task, tasks=dict(zip(seeds, tasks)), collisions=args.collisions,
+                              transient=args.transient, out=str(out), plots=not args.no_plots),
+            seeds, client, progress=not args.no_progress)
+    ens = combine_replicas([{k: r[k]["mean"] for k in ENSEMBLE_KEYS} for r in results])
+    cols = {"seed": [r["seed"] for r in results]}
+    for k in ENSEMBLE_KEYS:
+        cols[k] = [r[k]["mean"] for r in results]
+        cols[k + "_stderr_blocks"] = [r[k]["stderr"] for r in results]
+    meta = run_metadata(cfg.alpha, cfg.phi, cfg.closure, code_part="dsmc hcs", replicas=len(seeds), seeds=seeds,
+                        errors="ensemble standard error = std over replicas (ddof=1) / sqrt(R)")
+    for k in ENSEMBLE_KEYS:
+        meta[f"{k}_mean"], meta[f"{k}_stderr"] = ens.mean[k], ens.stderr[k]
+    write_csv(out / "replicas.csv", cols, meta)
+    atomic_write_text(out / "ensemble.json", json.dumps(
+        {"replicas": results, "mean": ens.mean, "stderr": ens.stderr, "n": ens.n}, indent=2, default=float) + "\n")
+    theory = results[0]["theory"]
+    for k in ENSEMBLE_KEYS:
+        print(f"{k} = {ens.mean[k]:.6f} +- {ens.stderr[k]:.6f} over {ens.n} replicas (theory {theory[k]:.6f})")
+    print(f"outputs in {out}/ (replica_SEED/ per replica, replicas.csv, ensemble.json)")
+    return 0
+
+
+def _replica_task(seed: int, tasks: dict, collisions: float, transient, out: str, plots: bool) -> dict:
+    return one_replica(tasks[seed], collisions, transient, str(Path(out) / f"replica_{seed}"), plots)

@@ -70,7 +70,7 @@ def dask_client(scheduler: str | None = None, workers: int | None = None) -> Ite
         return
     n = workers if workers is not None else (os.cpu_count() or 1)
     cluster = dd.LocalCluster(
-        n_workers=n, threads_per_worker=1, processes=True, dashboard_address=None, silence_logs=logging.ERROR
+        n_workers=n, threads_per_worker=1, processes=True, dashboard_address=":0", silence_logs=logging.ERROR
     )
     client = dd.Client(cluster)
     try:

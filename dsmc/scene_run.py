@@ -42,7 +42,7 @@ from granhydro.output.writers import Writer
 from granhydro.scene import DSMCScheme, InitialKind, Scene, scene_to_toml
 
 from .collisions import RoundStats
-from .sampling import CellSampler, ReplicaCombiner, to_physical
+from .sampling import CellSampler, to_physical
 from .spatial import CellDensity, CellGrid, CellIndex, enskog_candidates, ntc_candidates, process_recorded, stream
 
 __all__ = ["SceneDSMC", "DSMCError", "run_scene", "resolve_scheme", "RunResult"]
@@ -116,7 +116,15 @@ class RunResult:
 class SceneDSMC:
     """One replica of the DSMC of a scene (build, ``step()``, ``run()``)."""
 
-    def __init__(self, scene: Scene, replica: int = 0):
+    def __init__(self, scene: Scene, replica: int = 0, state: tuple[dict, dict] | None = None, *,
+                 particles: bool = True):
+        """Replica ``replica`` (seed ``[dsmc] seed + replica``) of ``scene``.
+
+        ``state``: ``(arrays, meta)`` of a checkpoint of this replica (:meth:`state_arrays`,
+        :meth:`state_meta` plus the writer's clock fields): the replica continues from it, bit for
+        bit (positions, velocities, smoothed densities, window sums, counters, generator state).
+        ``particles=False``: no particles (scales, grids and metadata for the combined outputs).
+        """
         self.scene = scene
         self.cfg = cfg = scene.dsmc
         m = scene.material
@@ -147,13 +155,22 @@ class SceneDSMC:
         self.counters = RoundStats()
         self.omega_max = 0.0
         self.kept_fraction = float("nan")
+        self.last_collisions = None
+        if not particles:  # scales, grids and metadata only (what the combined outputs need)
+            self.x = self.v = self.density = self.index = self.sampler = self._mode = None
+            return
         self._scratch = np.full(N, np.iinfo(np.int64).max, dtype=np.int64)
-        self.x, self.v, n0_cells = self._initial_state()
+        if state is None:
+            self.x, self.v, n0_cells = self._initial_state()
+        else:
+            self.x, self.v, n0_cells = self._state_from(*state)
+        self._x_spare = None if self.x is None else np.empty_like(self.x)
         self.density = CellDensity(n0_cells, cfg.step, cfg.chi_relax)
         self.index = CellIndex.build(self.coll_grid, self.x, N)
         self.sampler = CellSampler(self.out_grid.ncells, cfg.blocks, self.n_mean, self.w_out)
+        if state is not None:
+            self._restore_sampler(*state)
         self._mode = self._mode_projector()
-        self.last_collisions = None
 
     # --- set-up ---------------------------------------------------------------------------
     def _initial_state(self):
@@ -263,18 +280,26 @@ class SceneDSMC:
         s1 = (self.step_count + 1) * self.ds
         t1 = float(self.hcs.physical_time(s1))
         dt = t1 - self.time
+        # streaming and densities into spare buffers: committed only after the phi check, so a run
+        # stopped by DSMCError keeps (and checkpoints) the state of the last good step
+        x_new = None
         if self.x is not None:
-            stream(self.x, self.v, dt, self.out_grid.lengths)
-        idx = CellIndex.build(self.coll_grid, self.x, self.N)
-        self.index = idx
+            x_new = self._x_spare
+            np.copyto(x_new, self.x)
+            stream(x_new, self.v, dt, self.out_grid.lengths)
+        idx = CellIndex.build(self.coll_grid, x_new, self.N)
         n_cell = idx.count * self.w_coll
-        n_bar = self.density.update(n_cell)
+        n_bar = self.density.relaxed(n_cell)
         phi_bar = phi_from_n(n_bar)
         if float(np.max(phi_bar)) > self.closure.phi_max:
             raise DSMCError(
                 f"smoothed local phi = {float(np.max(phi_bar)):.4g} exceeds the {self.closure.name} closure's range "
                 f"{self.closure.valid_range} at step {self.step_count + 1}, s = {s1:.6g}"
             )
+        if x_new is not None:
+            self._x_spare, self.x = self.x, x_new
+        self.index = idx
+        self.density.n_bar = n_bar
         chi_c = np.asarray(self.closure.chi(phi_bar), dtype=float)
         chin_max = float(chi_c.max()) * float(n_cell.max())
         v = self.v
@@ -370,8 +395,12 @@ class SceneDSMC:
     # --- window fields -------------------------------------------------------------------
     def window(self) -> tuple[dict, dict, int]:
         """``(scaled fields, block errors, steps)`` of the current window (the instant if empty)."""
-        if self.sampler.empty:
-            self.sample(with_collisions=False)
+        if self.sampler.empty:  # the instant, in a scratch sampler (writers only read the state)
+            tmp = CellSampler(self.out_grid.ncells, self.cfg.blocks, self.n_mean, self.w_out)
+            T_H = self.T_H()
+            tmp.add(self.out_cells(), self.v, math.sqrt(2.0 * T_H), T_H)
+            f, e = tmp.fields()
+            return f, e, 1
         f, e = self.sampler.fields()
         return f, e, self.sampler.k
 
@@ -385,16 +414,62 @@ class SceneDSMC:
 
     # --- state (checkpoint) -----------------------------------------------------------------
     def state_arrays(self) -> dict:
-        out = {"v": self.v.copy(), "n_bar": self.density.n_bar.copy()}
+        """The arrays a bitwise continuation needs: ``x`` (if resolved), ``v``, ``n_bar``, the window sums."""
+        out = {"v": self.v.copy(), "n_bar": self.density.n_bar.copy(),
+               "sampler_sums": self.sampler.sums.copy(), "sampler_steps": self.sampler.steps.copy()}
         if self.x is not None:
             out["x"] = self.x.copy()
         return out
 
     def state_meta(self) -> dict:
+        """JSON-able counters and the generator state (the writer adds step, time, scaled_time)."""
+        from dataclasses import asdict
+
         from granhydro.output import rng_state
 
         return {"rng_state": rng_state(self.rng), "step_count": self.step_count, "collisions": self.collisions,
-                "replica": self.replica, "seed": self.seed}
+                "replica": self.replica, "seed": self.seed, "particles": self.N, "counters": asdict(self.counters),
+                "omega_max": self.omega_max, "kept_fraction": self.kept_fraction,
+                "sampler_k": self.sampler.k, "sampler_expected": self.sampler.expected}
+
+    def _state_from(self, arrays: dict, meta: dict):
+        """Positions, velocities, n_bar and counters from a checkpoint of this replica (checked first)."""
+        from granhydro.output import CheckpointError, rng_from_state
+
+        d, N = self.out_grid.dimension, self.N
+        want = {"v": (3, N), "n_bar": (self.coll_grid.ncells,), "sampler_sums": None, "sampler_steps": (self.cfg.blocks,)}
+        if d:
+            want["x"] = (d, N)
+        for k, shape in want.items():
+            if k not in arrays:
+                raise CheckpointError(f"checkpoint lacks the dsmc array {k!r} (has {sorted(arrays)})")
+            if shape is not None and tuple(arrays[k].shape) != shape:
+                raise CheckpointError(f"checkpoint array {k} has shape {tuple(arrays[k].shape)}, this run needs {shape}")
+        if int(meta.get("replica", -1)) != self.replica or int(meta.get("seed", -1)) != self.seed:
+            raise CheckpointError(f"checkpoint is of replica {meta.get('replica')} (seed {meta.get('seed')}), "
+                                  f"not replica {self.replica} (seed {self.seed})")
+        self.rng = rng_from_state(meta["rng_state"])
+        self.step_count = int(meta["step_count"])
+        self.s = float(meta["scaled_time"])
+        self.time = float(meta["time"])
+        self.collisions = int(meta["collisions"])
+        self.counters = RoundStats(**meta["counters"])
+        self.omega_max = float(meta["omega_max"])
+        self.kept_fraction = float(meta["kept_fraction"])
+        x = np.array(arrays["x"], dtype=float, order="C") if d else None
+        return x, np.array(arrays["v"], dtype=float, order="C"), np.array(arrays["n_bar"], dtype=float)
+
+    def _restore_sampler(self, arrays: dict, meta: dict) -> None:
+        from granhydro.output import CheckpointError
+
+        sums = np.array(arrays["sampler_sums"], dtype=float)
+        if sums.shape != self.sampler.sums.shape:
+            raise CheckpointError(f"checkpoint array sampler_sums has shape {sums.shape}, "
+                                  f"this run needs {self.sampler.sums.shape}")
+        self.sampler.sums = sums
+        self.sampler.steps = np.array(arrays["sampler_steps"], dtype=np.int64)
+        self.sampler.k = int(meta["sampler_k"])
+        self.sampler.expected = int(meta["sampler_expected"])
 
     def resolved_toml(self) -> str:
         return scene_to_toml(self.scene, header="resolved scene of a dsmc run (every key, defaults filled in)")
@@ -440,25 +515,82 @@ def make_snapshot(sim: SceneDSMC, scaled: dict, err: dict, steps: int, replicas:
 # ------------------------------------------------------------------------------------------
 # run loop and outputs
 # ------------------------------------------------------------------------------------------
-class WindowCollector(Writer):
-    """A writer on the snapshot schedule that hands each window's scaled fields to a :class:`ReplicaCombiner`."""
+STOP_FILE = "STOP"  #: OUT/STOP asks running replicas (Dask workers) to stop with a checkpoint
+RUNNING_FILE = "RUNNING"  #: a replica folder's marker while its replica runs
+WINDOWS_DIR = "windows"  #: replica_NNN/windows/window_<step>.npz: the window fields the combined series is built from
 
-    def __init__(self, schedule, sim: "SceneDSMC", combiner: ReplicaCombiner | None):
+
+def _save_window(folder: Path, w: dict) -> None:
+    import json
+
+    from granhydro.output import atomic_path
+
+    folder.mkdir(parents=True, exist_ok=True)
+    arrays = {f"f_{k}": np.asarray(v) for k, v in w["fields"].items()}
+    arrays.update({f"e_{k}": np.asarray(v) for k, v in (w.get("errors") or {}).items()})
+    head = {k: w[k] for k in ("step", "time", "scaled_time", "collisions_per_particle", "steps")}
+    arrays["__meta__"] = np.array(json.dumps(head))
+    with atomic_path(folder / f"window_{int(w['step']):09d}.npz") as tmp:
+        with open(tmp, "wb") as fh:
+            np.savez(fh, **arrays)
+
+
+def _load_windows(folder: Path, keep_step: int) -> list[dict]:
+    """The saved windows up to ``keep_step`` (later ones, written after the checkpoint, are removed)."""
+    import json
+
+    out = []
+    if not folder.is_dir():
+        return out
+    for p in sorted(folder.glob("window_*.npz")):
+        step = int(p.stem.split("_")[1])
+        if step > keep_step:
+            p.unlink(missing_ok=True)
+            continue
+        with np.load(p, allow_pickle=False) as z:
+            w = json.loads(str(z["__meta__"][()]))
+            w["fields"] = {k[2:]: z[k] for k in z.files if k.startswith("f_")}
+            errs = {k[2:]: z[k] for k in z.files if k.startswith("e_")}
+            w["errors"] = errs or None
+        out.append(w)
+    return out
+
+
+class WindowCollector(Writer):
+    """A writer on the snapshot schedule that keeps each window's scaled fields (a list of dicts).
+
+    With ``folder`` it also saves them (``window_<step>.npz``): the combination over replicas
+    reads them after a restart.  When its schedule fires (``update``) the run starts the next
+    window after this update's writers have read it; a stop reads the partial window and leaves
+    it in place (the stop checkpoint holds its sums, so a restart continues it).
+    """
+
+    def __init__(self, schedule, current, folder: Path | None = None, keep_errors: bool = True):
         super().__init__(schedule)
-        self.sim = sim
-        self.combiner = combiner
-        self.count = 0
+        self.current = current
+        self.folder = folder
+        self.keep_errors = keep_errors
+        self.windows: list[dict] = []
         self.fired = False
 
+    def update(self, clock, snapshot=None, diagnostics=None) -> bool:
+        self.fired = super().update(clock, snapshot, diagnostics)
+        return self.fired
+
     def write(self, clock, snapshot, diagnostics) -> None:
-        f, e, k = self.sim.window()
-        if self.combiner is not None:
-            self.combiner.add(self.count, f, extra={"step": clock.step, "time": clock.time,
-                                                    "scaled_time": clock.scaled_time,
-                                                    "collisions_per_particle": clock.collisions_per_particle,
-                                                    "steps": k})
-        self.count += 1
-        self.fired = True
+        f, e, k = self.current()
+        w = {"step": clock.step, "time": clock.time, "scaled_time": clock.scaled_time,
+             "collisions_per_particle": clock.collisions_per_particle, "steps": k, "fields": f,
+             "errors": e if self.keep_errors else None}
+        self.windows = [x for x in self.windows if x["step"] != clock.step] + [w]
+        if self.folder is not None:
+            _save_window(self.folder, w)
+
+    def resume(self, point, previous=None) -> int:
+        keep = super().resume(point, previous)
+        if self.folder is not None:
+            self.windows = _load_windows(self.folder, keep)
+        return keep
 
 
 def _window_gate(sim: SceneDSMC, schedule_interval: float, s_end: float, window: float):
@@ -478,9 +610,64 @@ def _window_gate(sim: SceneDSMC, schedule_interval: float, s_end: float, window:
     return target - s < window - 1e-12
 
 
-def run_replica(sim: SceneDSMC, out: Path | None, *, vtk: bool, combiner: ReplicaCombiner | None = None,
-                progress: bool = False, desc: str = "dsmc") -> dict:
-    """Run one replica to the scene's stop condition, writing diagnostics (and VTK, checkpoint) into ``out``."""
+class _DeferredInterrupt:
+    """Ctrl-C (SIGINT) while a step runs is taken at the end of the step (main thread only).
+
+    ``pending`` is set by the first Ctrl-C; the run loop then stops cleanly with a checkpoint.
+    A second Ctrl-C raises ``KeyboardInterrupt`` at once (the state may then be torn: no checkpoint).
+    """
+
+    def __init__(self):
+        self.pending = False
+        self._old = None
+
+    def _handler(self, signum, frame):
+        if self.pending:
+            raise KeyboardInterrupt
+        self.pending = True
+
+    def __enter__(self):
+        import signal
+        import threading
+
+        if threading.current_thread() is threading.main_thread():
+            try:
+                self._old = signal.signal(signal.SIGINT, self._handler)
+            except ValueError:  # pragma: no cover - embedded interpreters
+                self._old = None
+        return self
+
+    def __exit__(self, *exc):
+        import signal
+
+        if self._old is not None:
+            signal.signal(signal.SIGINT, self._old)
+        return False
+
+
+def _rows_from_csv(path: Path, keys: list, types: dict) -> list[dict]:
+    from granhydro.output import read_csv
+
+    if not path.exists():
+        return []
+    cols, _ = read_csv(path)
+    n = len(cols["step"]) if "step" in cols else 0
+    return [{k: (int(cols[k][i]) if types.get(k) is int else float(cols[k][i])) for k in keys if k in cols}
+            for i in range(n)]
+
+
+def run_replica(sim: SceneDSMC, out: Path | None, *, vtk: bool, restart_meta: dict | None = None,
+                windows_dir: Path | None = None, keep_errors: bool = True, progress: bool = False,
+                desc: str = "dsmc", stop_file: Path | None = None) -> dict:
+    """Run one replica to the scene's stop condition, writing diagnostics (and VTK, checkpoints) into ``out``.
+
+    ``restart_meta``: the meta of the checkpoint ``sim`` was restored from; the writers then
+    resume (docs/output.md, restart protocol) instead of writing the initial state.
+    Stops: ``reason`` is the stop condition met, ``"interrupt"`` (Ctrl-C in the main thread, taken
+    at the end of a step, or ``stop_file`` found; checked every 0.5 s) or a raised
+    :class:`DSMCError` (after an ``error`` checkpoint of the last good state).  Every stop writes a
+    checkpoint.  ``stop.max_steps`` and ``stop.wall_time`` count from the start of this call.
+    """
     from granhydro.output import CheckpointWriter, Clock, DiagnosticsWriter, Schedule, VTKSeriesWriter, Writers
 
     scene = sim.scene
@@ -489,37 +676,59 @@ def run_replica(sim: SceneDSMC, out: Path | None, *, vtk: bool, combiner: Replic
     sched = Schedule(every_scaled_time=interval) if interval > 0 else Schedule()
     window = min(cfg.window, interval) if interval > 0 else cfg.window
     expected = max(1, int(round(window / sim.ds))) if window > 0 else 1
-    sim.sampler.reset(expected)
-    collector = WindowCollector(sched, sim, combiner)
+    if restart_meta is None:
+        sim.sampler.reset(expected)
+    wcache: dict = {}
+
+    def current_window():
+        if wcache.get("step") != sim.step_count:
+            wcache["step"] = sim.step_count
+            wcache["w"] = sim.window()
+        return wcache["w"]
+
+    collector = WindowCollector(sched, current_window, windows_dir, keep_errors)
     ws = [collector]
+    diag_path = None
     if out is not None:
         meta = sim.meta()
         meta["replica"] = sim.replica
         meta["seed"] = sim.seed
-        ws.append(DiagnosticsWriter(out / "diagnostics.csv", Schedule(every_steps=o.diagnostics_every), meta=meta))
+        diag_path = out / "diagnostics.csv"
+        ws.append(DiagnosticsWriter(diag_path, Schedule(every_steps=o.diagnostics_every), meta=meta))
         if vtk and o.vtk:
             ws.append(VTKSeriesWriter(out, sched))
         case_text = sim.resolved_toml()
+
+        def checkpoint_state():
+            arrays, m = sim.state_arrays(), sim.state_meta()
+            if collector.fired:  # this step ends a window: the continuation starts the next one empty
+                arrays["sampler_sums"] = np.zeros_like(arrays["sampler_sums"])
+                arrays["sampler_steps"] = np.zeros_like(arrays["sampler_steps"])
+                m.update(sampler_k=0, sampler_expected=expected)
+            m.update(code="dsmc", case_text=case_text)
+            return arrays, m
+
         ws.append(CheckpointWriter(out, Schedule(every_steps=o.checkpoint_every, at_start=False) if o.checkpoint_every else None,
-                                   state=lambda: (sim.state_arrays(), dict(sim.state_meta(), code="dsmc", case_text=case_text))))
+                                   state=checkpoint_state))
     writers = Writers(ws)
-    rows: list[dict] = []
-    cache = {}
+    dcache: dict = {}
 
     def snapshot():
-        return sim.snapshot()
+        f, e, k = current_window()
+        return sim.snapshot_from(f, e, k)
 
     def diagnostics():
-        if cache.get("step") != sim.step_count:
-            cache["step"] = sim.step_count
-            cache["row"] = sim.diagnostics()
-        return cache["row"]
+        if dcache.get("step") != sim.step_count:
+            dcache["step"] = sim.step_count
+            dcache["row"] = sim.diagnostics()
+        return dcache["row"]
 
     def clock():
         return Clock(sim.step_count, sim.time, sim.s, sim.collisions_per_particle)
 
+    rows: list[dict] = []
+
     def update():
-        collector.fired = False
         done = writers.update(clock(), snapshot, diagnostics)
         if collector.fired:
             sim.sampler.reset(expected)
@@ -527,55 +736,90 @@ def run_replica(sim: SceneDSMC, out: Path | None, *, vtk: bool, combiner: Replic
             rows.append(dict(diagnostics()))
         return done
 
+    if restart_meta is not None:
+        writers.resume(restart_meta)
+        if diag_path is not None:
+            first = diagnostics()
+            rows = _rows_from_csv(diag_path, list(first), {k: type(v) for k, v in first.items()})
+
     bar = None
     if progress:
         from tqdm import tqdm
 
         bar = tqdm(total=st.scaled_time if math.isfinite(st.scaled_time) else None, unit="s*", desc=desc,
+                   initial=min(sim.s, st.scaled_time) if math.isfinite(st.scaled_time) else 0,
                    bar_format="{l_bar}{bar}| {n:.3g}/{total:.3g} [{elapsed}<{remaining}{postfix}]")
     wall0 = _time.perf_counter()
+    steps0 = sim.step_count
+    next_poll = wall0 + 0.5
     reason = "scaled_time"
-    update()
+    in_step = False
+    if restart_meta is None:
+        update()
     try:
-        while True:
-            if sim.s >= st.scaled_time * (1 - 1e-12):
-                reason = "scaled_time"
-                break
-            if sim.collisions_per_particle >= st.collisions:
-                reason = "collisions"
-                break
-            if sim.step_count >= st.max_steps:
-                reason = "max_steps"
-                break
-            if _time.perf_counter() - wall0 >= st.wall_time:
-                reason = "wall_time"
-                break
-            if sim.step_count and float(phi_from_n(sim.density.n_bar.max())) >= st.max_phi:
-                reason = "max_phi"
-                break
-            sim.step()
-            if _window_gate(sim, interval, st.scaled_time, window):
-                sim.sample()
-            update()
-            if bar is not None:
-                bar.n = min(sim.s, st.scaled_time)
-                bar.set_postfix_str(f"coll/p={sim.collisions_per_particle:.3g}", refresh=False)
-                bar.update(0)
-    except (DSMCError, KeyboardInterrupt) as exc:
+        with _DeferredInterrupt() as intr:
+            while True:
+                if intr.pending:
+                    reason = "interrupt"
+                    break
+                if stop_file is not None and _time.perf_counter() >= next_poll:
+                    next_poll = _time.perf_counter() + 0.5
+                    if stop_file.exists():
+                        reason = "interrupt"
+                        break
+                if sim.s >= st.scaled_time * (1 - 1e-12):
+                    reason = "scaled_time"
+                    break
+                if sim.collisions_per_particle >= st.collisions:
+                    reason = "collisions"
+                    break
+                if sim.step_count - steps0 >= st.max_steps:
+                    reason = "max_steps"
+                    break
+                if _time.perf_counter() - wall0 >= st.wall_time:
+                    reason = "wall_time"
+                    break
+                if sim.step_count and float(phi_from_n(sim.density.n_bar.max())) >= st.max_phi:
+                    reason = "max_phi"
+                    break
+                in_step = True
+                sim.step()
+                if _window_gate(sim, interval, st.scaled_time, window):
+                    sim.sample()
+                in_step = False
+                update()
+                if bar is not None:
+                    bar.n = min(sim.s, st.scaled_time)
+                    bar.set_postfix_str(f"coll/p={sim.collisions_per_particle:.3g}", refresh=False)
+                    bar.update(0)
+    except DSMCError as exc:  # raised before the step changed the state: the last good state
         if out is not None:
             (out / "error.txt").write_text(f"{type(exc).__name__}: {exc}\n", encoding="utf-8")
-        writers.stop(clock(), snapshot, diagnostics, reason="error" if isinstance(exc, DSMCError) else "interrupt")
+        collector.fired = False
+        writers.stop(clock(), snapshot, diagnostics, reason="error")
+        raise
+    except KeyboardInterrupt:
+        if out is not None:
+            if in_step:  # a second Ctrl-C inside a step: the state is torn, keep the last checkpoint
+                (out / "error.txt").write_text("KeyboardInterrupt inside a step: no stop checkpoint; a restart "
+                                               "continues from the last scheduled checkpoint\n", encoding="utf-8")
+            else:
+                collector.fired = False
+                writers.stop(clock(), snapshot, diagnostics, reason="interrupt")
         raise
     finally:
         if bar is not None:
             bar.close()
     collector.fired = False
-    writers.stop(clock(), snapshot, diagnostics, reason="end")
-    if rows[-1]["step"] != sim.step_count:
+    writers.stop(clock(), snapshot, diagnostics, reason="interrupt" if reason == "interrupt" else "end")
+    if out is not None and reason != "interrupt":
+        (out / "error.txt").unlink(missing_ok=True)
+    if not rows or rows[-1]["step"] != sim.step_count:
         rows.append(dict(diagnostics()))
     wall = _time.perf_counter() - wall0
     return {
         "rows": rows,
+        "windows": collector.windows,
         "reason": reason,
         "steps": sim.step_count,
         "wall_time_s": wall,
@@ -589,59 +833,173 @@ def run_replica(sim: SceneDSMC, out: Path | None, *, vtk: bool, combiner: Replic
     }
 
 
+def _replica_dir(outp: Path | None, R: int, replica: int) -> Path | None:
+    if outp is None:
+        return None
+    return outp if R == 1 else outp / f"replica_{replica:03d}"
+
+
+def run_one_replica(seed: int, *, scene: Scene, out: str | None, replicas: int, restart: bool = False,
+                    progress: bool = False, raise_on_interrupt: bool = True) -> dict:
+    """One replica (seed ``[dsmc] seed + i``) of ``scene``: the task :func:`run_scene` hands to
+    :func:`granhydro.sweep.run_replicas` (module level, so it pickles to Dask workers).
+
+    ``restart``: continue from the replica's latest checkpoint (several replicas: a replica
+    folder without one starts afresh).  ``raise_on_interrupt``: a Ctrl-C stop raises
+    ``KeyboardInterrupt`` after its checkpoint (in-process), else returns ``reason = "interrupt"``.
+    """
+    import shutil
+
+    from granhydro.output import load_restart, prepare_outdir
+    from granhydro.output.checkpoint import list_checkpoints
+
+    replica = int(seed) - int(scene.dsmc.seed)
+    R = int(replicas)
+    outp = None if out is None else Path(out)
+    rdir = _replica_dir(outp, R, replica)
+    state = meta = None
+    if rdir is not None:
+        case_text = scene_to_toml(scene, header="resolved scene of a dsmc run (every key, defaults filled in)")
+        if restart and (R == 1 or list_checkpoints(rdir)):
+            arrays, meta, _ = load_restart(rdir, code="dsmc", case_text=case_text)
+            state = (arrays, meta)
+        elif R > 1:
+            prepare_outdir(rdir, code="dsmc", case_text=case_text, force=True, extra={"replica": replica})
+            shutil.rmtree(rdir / WINDOWS_DIR, ignore_errors=True)
+            (rdir / "error.txt").unlink(missing_ok=True)
+        (rdir / RUNNING_FILE).write_text(f"{_hostinfo()}\n", encoding="utf-8")
+    try:
+        sim = SceneDSMC(scene, replica, state)
+        wdir = rdir / WINDOWS_DIR if (rdir is not None and R > 1 and scene.output.vtk) else None
+        res = run_replica(sim, rdir, vtk=(R == 1), restart_meta=meta, windows_dir=wdir, keep_errors=(R == 1),
+                          progress=progress, desc=f"dsmc replica {replica + 1}/{R}",
+                          stop_file=None if outp is None else outp / STOP_FILE)
+    finally:
+        if rdir is not None:
+            (rdir / RUNNING_FILE).unlink(missing_ok=True)
+    res["replica"] = replica
+    res["seed"] = int(seed)
+    if res["reason"] == "interrupt" and raise_on_interrupt:
+        raise KeyboardInterrupt(f"replica {replica} interrupted at step {res['steps']} (checkpoint written)")
+    return res
+
+
+def _hostinfo() -> str:
+    import os
+    import socket
+
+    return f"host {socket.gethostname()} pid {os.getpid()}"
+
+
+def _stop_workers(outp: Path, R: int, timeout: float = 60.0) -> None:
+    """Ask running replicas (on Dask workers) to stop with a checkpoint; wait for them (``timeout`` s)."""
+    (outp / STOP_FILE).write_text("stop requested (Ctrl-C)\n", encoding="utf-8")
+    t_end = _time.perf_counter() + timeout
+    try:
+        while _time.perf_counter() < t_end:
+            running = [r for r in range(R) if (_replica_dir(outp, R, r) / RUNNING_FILE).exists()]
+            if not running:
+                break
+            _time.sleep(0.2)
+    finally:
+        (outp / STOP_FILE).unlink(missing_ok=True)
+
+
 def combine_rows(all_rows: list[list[dict]]) -> dict[str, np.ndarray]:
-    """Diagnostics columns: the mean over replicas and ``<col>_stderr`` (rows matched by index)."""
+    """Diagnostics columns: the mean over replicas and ``<col>_stderr`` (rows matched by index;
+    :func:`granhydro.sweep.combine_replicas`, ``std(ddof=1)/sqrt(R)``)."""
+    from granhydro.sweep import combine_replicas
+
     n = min(len(r) for r in all_rows)
     keys = list(all_rows[0][0])
-    R = len(all_rows)
+    per = [{k: np.array([rows[i].get(k, np.nan) for i in range(n)], dtype=float) for k in keys} for rows in all_rows]
+    st = combine_replicas(per)
     out: dict[str, np.ndarray] = {}
     for k in keys:
-        a = np.array([[rows[i].get(k, np.nan) for i in range(n)] for rows in all_rows], dtype=float)
-        out[k] = a.mean(axis=0)
+        out[k] = st.mean[k]
         if k not in ("step", "scaled_time", "time", "dt_scaled"):
-            out[k + "_stderr"] = a.std(axis=0, ddof=1) / math.sqrt(R) if R > 1 else np.full(n, np.nan)
+            out[k + "_stderr"] = st.stderr[k]
+    return out
+
+
+def combine_windows(all_windows: list[list[dict]]) -> list[dict]:
+    """Windows at the steps every replica has: the replicas' mean fields and their standard errors."""
+    from granhydro.sweep import combine_replicas
+
+    by_step = [{w["step"]: w for w in ws} for ws in all_windows]
+    common = sorted(set(by_step[0]).intersection(*by_step[1:]))
+    out = []
+    for step in common:
+        ws = [b[step] for b in by_step]
+        st = combine_replicas([w["fields"] for w in ws])
+        c = {k: ws[0][k] for k in ("step", "time", "scaled_time", "collisions_per_particle", "steps")}
+        c.update(fields=st.mean, errors=st.stderr, replicas=st.n)
+        out.append(c)
     return out
 
 
 def run_scene(scene: Scene, out: str | Path | None, *, force: bool = False, progress: bool = False,
-              replicas: int | None = None) -> dict:
+              replicas: int | None = None, restart: bool = False, client=None) -> dict:
     """Run ``replicas`` (default ``[dsmc] replicas``) replicas of ``scene``; write the outputs under ``out``.
 
     One replica: the run folder is ``out`` itself.  Several: ``out/replica_NNN/`` per replica
-    (diagnostics, final checkpoint) and, in ``out``, ``diagnostics.csv`` (replica means and
-    ``<col>_stderr``) and the window-averaged VTK series with ``<name>_stderr`` across replicas.
+    (its diagnostics, checkpoints and window fields) and, in ``out``, ``diagnostics.csv``
+    (replica means and ``<col>_stderr``) and the window-averaged VTK series with ``<name>_stderr``
+    across replicas.  ``client``: a Dask client (one task per replica,
+    :func:`granhydro.sweep.run_replicas`), ``None`` in-process.  ``restart``: continue every
+    replica from its latest checkpoint (docs/dsmc_scenes.md).  Ctrl-C: every running replica
+    writes a checkpoint, then ``KeyboardInterrupt`` is raised.
     Returns a summary with the per-replica diagnostics rows.
     """
+    import functools
+    import shutil
+
     from granhydro.output import PVDSeries, prepare_outdir, write_csv, write_snapshot
+    from granhydro.sweep import replica_seeds, run_replicas
 
     R = int(scene.dsmc.replicas if replicas is None else replicas)
     if R < 1:
         raise ValueError(f"replicas = {R} is outside the valid range replicas >= 1")
-    sims0 = SceneDSMC(scene, 0)
-    case_text = sims0.resolved_toml()
+    if R != scene.dsmc.replicas:
+        from dataclasses import replace
+
+        scene = replace(scene, dsmc=replace(scene.dsmc, replicas=R))
+    meta_sim = SceneDSMC(scene, 0, particles=False)
+    case_text = meta_sim.resolved_toml()
     outp = None if out is None else Path(out)
     if outp is not None:
-        prepare_outdir(outp, code="dsmc", case_text=case_text, force=force, extra={"replicas": R})
-    combiner = ReplicaCombiner()
-    results = []
-    for r in range(R):
-        sim = sims0 if r == 0 else SceneDSMC(scene, r)
-        rdir = None
-        if outp is not None:
-            rdir = outp if R == 1 else outp / f"replica_{r:03d}"
-            if R > 1:
-                prepare_outdir(rdir, code="dsmc", case_text=case_text, force=True, extra={"replica": r})
-        res = run_replica(sim, rdir, vtk=(R == 1), combiner=combiner, progress=progress,
-                          desc=f"dsmc replica {r + 1}/{R}")
-        results.append(res)
+        if restart:
+            prepare_outdir(outp, code="dsmc", case_text=case_text, restart=True)
+        else:
+            prepare_outdir(outp, code="dsmc", case_text=case_text, force=force, extra={"replicas": R})
+            for d in outp.glob("replica_[0-9][0-9][0-9]"):
+                if d.is_dir():
+                    shutil.rmtree(d)
+            for name in ("error.txt", RUNNING_FILE):
+                (outp / name).unlink(missing_ok=True)
+            shutil.rmtree(outp / WINDOWS_DIR, ignore_errors=True)
+        (outp / STOP_FILE).unlink(missing_ok=True)
+    wall0 = _time.perf_counter()
+    fn = functools.partial(run_one_replica, scene=scene, out=None if outp is None else str(outp), replicas=R,
+                           restart=restart, progress=progress and client is None, raise_on_interrupt=client is None)
+    seeds = replica_seeds(int(scene.dsmc.seed), R)
+    try:
+        results = run_replicas(fn, seeds, client, progress=progress and client is not None)
+    except KeyboardInterrupt:
+        if client is not None and outp is not None:
+            _stop_workers(outp, R)
+        raise
+    if any(r["reason"] == "interrupt" for r in results):
+        raise KeyboardInterrupt("replicas stopped on request (checkpoints written)")
     summary = {
         "replicas": R,
-        "particles": sims0.N,
-        "scheme": sims0.scheme.value,
+        "particles": meta_sim.N,
+        "scheme": meta_sim.scheme.value,
         "steps": results[0]["steps"],
         "reason": results[0]["reason"],
         "scaled_time": results[0]["scaled_time"],
         "wall_time_s": float(sum(r["wall_time_s"] for r in results)),
+        "elapsed_s": _time.perf_counter() - wall0,
         "collisions": int(sum(r["collisions"] for r in results)),
         "violations": int(sum(r["violations"] for r in results)),
         "omega_max": max(r["omega_max"] for r in results),
@@ -649,30 +1007,28 @@ def run_scene(scene: Scene, out: str | Path | None, *, force: bool = False, prog
     }
     summary["collisions_per_s"] = summary["collisions"] / summary["wall_time_s"] if summary["wall_time_s"] > 0 else float("nan")
     summary["collisions_per_particle"] = float(np.mean([r["collisions_per_particle"] for r in results]))
+    windows = combine_windows([r["windows"] for r in results]) if R > 1 else [
+        dict(w, replicas=1) for w in results[0]["windows"]]
+    summary["windows"] = windows
     if outp is not None and R > 1:
         cols = combine_rows(summary["rows"])
-        meta = sims0.meta()
+        meta = meta_sim.meta()
         meta["combined"] = f"mean over {R} replicas; <col>_stderr = std/sqrt(R)"
         write_csv(outp / "diagnostics.csv", cols, meta)
         if scene.output.vtk:
+            for p in list(outp.glob("fields*.pvd")) + list(outp.glob("fields_*.vtr")):
+                p.unlink()
             series = PVDSeries(outp / "fields.pvd")
-            for i in range(len(combiner)):
-                if combiner.count[i] < R:
-                    continue
-                mean, err, _ = combiner.result(i)
-                ex = combiner.extra[i]
-                snap = make_snapshot(sims0, mean, err, int(ex["steps"]), R, int(ex["step"]), float(ex["time"]),
-                                     float(ex["scaled_time"]), float(ex["collisions_per_particle"]))
-                p = write_snapshot(outp / f"fields_{int(ex['step']):09d}.vtr", snap)
+            for w in windows:
+                snap = make_snapshot(meta_sim, w["fields"], w["errors"], int(w["steps"]), R, int(w["step"]),
+                                     float(w["time"]), float(w["scaled_time"]), float(w["collisions_per_particle"]))
+                p = write_snapshot(outp / f"fields_{int(w['step']):09d}.vtr", snap)
                 series.add(p.name, snap.time, snap.scaled_time, step=snap.step,
                            collisions_per_particle=snap.collisions_per_particle)
-    summary["combiner"] = combiner
-    last = len(combiner) - 1
-    if last >= 0:
-        mean, err, Rl = combiner.result(last)
-        if Rl < 2:  # one replica: the last window's block errors
-            _, err, _ = sims0.window()
-        ex = combiner.extra[last]
-        summary["final"] = make_snapshot(sims0, mean, err, int(ex["steps"]), Rl, int(ex["step"]), float(ex["time"]),
-                                         float(ex["scaled_time"]), float(ex["collisions_per_particle"]))
+    if windows:
+        w = windows[-1]
+        err = w["errors"] if w["errors"] is not None else {k: np.full_like(np.asarray(v, dtype=float), np.nan)
+                                                           for k, v in w["fields"].items()}
+        summary["final"] = make_snapshot(meta_sim, w["fields"], err, int(w["steps"]), int(w["replicas"]), int(w["step"]),
+                                         float(w["time"]), float(w["scaled_time"]), float(w["collisions_per_particle"]))
     return summary

@@ -138,6 +138,10 @@ class CellDensity:
         self.n_bar += self.eps * (n_cell - self.n_bar)
         return self.n_bar
 
+    def relaxed(self, n_cell: np.ndarray) -> np.ndarray:
+        """What :meth:`update` would give (the same floats), without changing ``n_bar``."""
+        return self.n_bar + self.eps * (n_cell - self.n_bar)
+
 
 @dataclass
 class Collisions:

@@ -13,10 +13,13 @@ def add_parser(sub):
             "granhydro run plus the [dsmc] section (particles, replicas, subcells, step, window, blocks, chi_relax, "
             "scheme, seed).  Overrides: section.key=value (TOML values), e.g. dsmc.particles=50000.  Writes the "
             "resolved case, diagnostics.csv (replica means and <col>_stderr when --replicas > 1), window-averaged "
-            "VTK fields with <name>_stderr, and a final checkpoint per replica.  Code units m = sigma = k_B = 1."
+            "VTK fields with <name>_stderr, and checkpoints per replica (output.checkpoint_every steps and at every "
+            "stop, Ctrl-C included: exit 130).  --restart OUTDIR continues a run from its checkpoints (the same "
+            "random stream: the same final state as an uninterrupted run).  Replicas run in-process, or one Dask "
+            "task each with --workers N (local cluster) or --scheduler ADDRESS.  Code units m = sigma = k_B = 1."
         ),
     )
-    p.add_argument("items", nargs=argparse.REMAINDER, metavar="CASE.toml [key=value ...]",
+    p.add_argument("items", nargs=argparse.REMAINDER, metavar="[CASE.toml] [key=value ...]",
                    help="case file (or a packaged case name, e.g. shear_mode_1d.toml), then overrides section.key=value")
     _options(p)
     p.set_defaults(func=run)
@@ -28,7 +31,13 @@ def _options(p):
     p.add_argument("--replicas", type=int, default=None, help="independent replicas (overrides dsmc.replicas)")
     p.add_argument("--out", default=None, help="output folder (default: the case's output.dir + '-dsmc')")
     p.add_argument("--force", action="store_true", help="overwrite an output folder that holds a previous run")
+    p.add_argument("--restart", default=None, metavar="OUTDIR",
+                   help="continue the run in OUTDIR from its latest checkpoint(s); the case is OUTDIR/case.toml "
+                   "(a case file or overrides given as well must resolve to the same case)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    from granhydro.sweep import add_distributed_options
+
+    add_distributed_options(p, replicas=False)
 
 
 def parse_items(args, prog: str):
@@ -39,14 +48,24 @@ def parse_items(args, prog: str):
     _options(rest)
     rest.add_argument("items", nargs="*")
     more = rest.parse_intermixed_args(args.items)
-    for k in ("particles", "replicas", "out", "force", "no_progress"):
+    for k in ("particles", "replicas", "out", "force", "no_progress", "restart", "scheduler", "workers"):
         v = getattr(more, k)
         if v not in (None, False):
             setattr(args, k, v)
+    if args.scheduler is not None and args.workers is not None:
+        raise UsageError("give either --scheduler (a running cluster) or --workers (a local one), not both")
     items = list(more.items)
     if not items or "=" in items[0]:
-        raise UsageError("a case file is required (e.g. shear_mode_1d.toml), then overrides section.key=value")
-    case = items.pop(0)
+        if args.restart is None:
+            raise UsageError("a case file is required (e.g. shear_mode_1d.toml), then overrides section.key=value")
+        from pathlib import Path
+
+        case = Path(args.restart) / "case.toml"
+        if not case.is_file():
+            raise UsageError(f"--restart {args.restart}: no case.toml there (not a dsmc run folder)")
+        case = str(case)
+    else:
+        case = items.pop(0)
     bad = [x for x in items if "=" not in x]
     if bad:
         raise UsageError(f"{bad[0]!r} is not an override section.key=value (only one case file may be given)")
@@ -62,29 +81,46 @@ def run(args) -> int:
     import sys
 
     from granhydro.cliutil import EXIT_RUN_FAILED, UsageError
-    from granhydro.output import OutdirInUse
+    from granhydro.output import CheckpointError, OutdirInUse
     from granhydro.scene import SceneError, load_scene
+    from granhydro.sweep import client_from_args
 
     from ..scene_run import DSMCError, run_scene
 
     case, overrides = parse_items(args, "dsmc run")
+    if args.restart is not None and args.force:
+        raise UsageError("--restart continues a run and --force overwrites one: give only one of them")
     try:
         scene = load_scene(case, overrides)
         scene.dsmc  # validated
     except (SceneError, FileNotFoundError) as exc:
         raise UsageError(str(exc)) from None
-    out = args.out or (scene.output.dir + "-dsmc")
+    if args.restart is not None:
+        if args.out is not None and args.out != args.restart:
+            raise UsageError(f"--out {args.out} differs from --restart {args.restart}: a restart writes into its own folder")
+        out = args.restart
+    else:
+        out = args.out or (scene.output.dir + "-dsmc")
+    if args.scheduler is None and args.workers is None:
+        args.workers = 0  # in-process unless a cluster is asked for
+    progress = not args.no_progress and scene.output.progress
     try:
-        summary = run_scene(scene, out, force=args.force, progress=not args.no_progress and scene.output.progress)
-    except OutdirInUse as exc:
+        with client_from_args(args, tasks=scene.dsmc.replicas) as client:
+            summary = run_scene(scene, out, force=args.force, progress=progress, restart=args.restart is not None,
+                                client=client)
+    except (OutdirInUse, CheckpointError) as exc:
         raise UsageError(str(exc)) from None
     except DSMCError as exc:
-        print(f"dsmc run: error: {exc} (last good state written to {out})", file=sys.stderr)
+        print(f"dsmc run: error: {exc} (last good state checkpointed in {out})", file=sys.stderr)
         return EXIT_RUN_FAILED
+    except KeyboardInterrupt:
+        print(f"dsmc run: interrupted; checkpoints written in {out}; continue with: dsmc run --restart {out}",
+              file=sys.stderr)
+        return 130
     print(
         f"dsmc run: {summary['replicas']} replica(s) x {summary['particles']} particles ({summary['scheme']}), "
-        f"{summary['steps']} steps, {summary['collisions']} collisions in {summary['wall_time_s']:.1f} s "
-        f"({summary['collisions_per_s']:.3g}/s, {summary['violations']} majorant violations); stopped on "
+        f"{summary['steps']} steps, {summary['collisions']} collisions in {summary['elapsed_s']:.1f} s "
+        f"({summary['collisions_per_s']:.3g}/s per replica, {summary['violations']} majorant violations); stopped on "
         f"{summary['reason']} at s = {summary['scaled_time']:.4g} ({summary['collisions_per_particle']:.4g} "
         f"collisions/particle); output in {out}"
     )

@@ -751,7 +751,7 @@ def run_replica(sim: SceneDSMC, out: Path | None, *, vtk: bool, restart_meta: di
                    bar_format="{l_bar}{bar}| {n:.3g}/{total:.3g} [{elapsed}<{remaining}{postfix}]")
     wall0 = _time.perf_counter()
     steps0 = sim.step_count
-    next_poll = wall0 + 0.5
+    next_poll = wall0  # the stop file is looked for at once, then every 0.5 s
     reason = "scaled_time"
     in_step = False
     if restart_meta is None:

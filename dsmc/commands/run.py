@@ -26,15 +26,18 @@ def add_parser(sub):
     return p
 
 
-def _options(p):
+def _options(p, run_only: bool = True):
+    """The options of ``dsmc run``; ``run_only=False``: those ``granhydro compare`` shares (no restart, no Dask)."""
     p.add_argument("--particles", type=int, default=None, help="simulated particles per replica (overrides dsmc.particles)")
     p.add_argument("--replicas", type=int, default=None, help="independent replicas (overrides dsmc.replicas)")
     p.add_argument("--out", default=None, help="output folder (default: the case's output.dir + '-dsmc')")
     p.add_argument("--force", action="store_true", help="overwrite an output folder that holds a previous run")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    if not run_only:
+        return
     p.add_argument("--restart", default=None, metavar="OUTDIR",
                    help="continue the run in OUTDIR from its latest checkpoint(s); the case is OUTDIR/case.toml "
                    "(a case file or overrides given as well must resolve to the same case)")
-    p.add_argument("--no-progress", action="store_true", help="no progress bar")
     from granhydro.sweep import add_distributed_options
 
     add_distributed_options(p, replicas=False)
@@ -44,15 +47,20 @@ def parse_items(args, prog: str):
     """(case, overrides) from the intermixed remainder; options after the case file are honoured."""
     from granhydro.cliutil import OneLineParser, UsageError
 
+    run_only = hasattr(args, "restart")  # dsmc run (granhydro compare shares the rest)
     rest = OneLineParser(prog=prog)
-    _options(rest)
+    _options(rest, run_only)
     rest.add_argument("items", nargs="*")
     more = rest.parse_intermixed_args(args.items)
-    for k in ("particles", "replicas", "out", "force", "no_progress", "restart", "scheduler", "workers"):
+    keys = ["particles", "replicas", "out", "force", "no_progress"]
+    keys += ["restart", "scheduler", "workers"] if run_only else []
+    for k in keys:
         v = getattr(more, k)
         if v not in (None, False):
             setattr(args, k, v)
-    if args.scheduler is not None and args.workers is not None:
+    if not run_only:
+        args.restart = None
+    elif args.scheduler is not None and args.workers is not None:
         raise UsageError("give either --scheduler (a running cluster) or --workers (a local one), not both")
     items = list(more.items)
     if not items or "=" in items[0]:

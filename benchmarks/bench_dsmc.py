@@ -1,6 +1,7 @@
 """Performance of the homogeneous DSMC (printed, not asserted).
 
-Collisions per second and particle updates per second (two per collision) at
+numpy kernel (kernel="numpy"; numba vs numpy: bench_dsmc_fast.py). Collisions per second and
+particle updates per second (two per collision) at
 N = 1e4, 1e5, 1e6, alpha = 0.7, default step; the same kernel one candidate at a
 time (pure-Python sequential reference) as the in-run baseline; and the wall time
 to reach a standard error of 0.001 on a2 at alpha = 0.7.
@@ -24,7 +25,7 @@ REFERENCE = 1.4e6  # collisions per second per core, compiled DSMC codes (issue 
 
 
 def rate(N: int, collisions_per_particle: float, step: float = DEFAULT_STEP) -> tuple[float, float, float]:
-    sim = HomogeneousDSMC(HCSConfig(alpha=0.7, particles=N, step=step, seed=1))
+    sim = HomogeneousDSMC(HCSConfig(alpha=0.7, particles=N, step=step, seed=1, kernel="numpy"))
     sim.run(2.0)  # warm-up
     c0, k0 = sim.state.collisions, sim.counters.candidates
     t = time.perf_counter()
@@ -45,7 +46,7 @@ def sequential_rate() -> float:
 
 
 def time_to_a2_error(target: float = 0.001, N: int = 100_000) -> tuple[float, float, float]:
-    sim = HomogeneousDSMC(HCSConfig(alpha=0.7, particles=N, seed=3))
+    sim = HomogeneousDSMC(HCSConfig(alpha=0.7, particles=N, seed=3, kernel="numpy"))
     t = time.perf_counter()
     C = 20.0
     while True:

@@ -11,7 +11,8 @@ Run-loop order of one step (fixed):
 2. majorant ``g_max = 2 v_max`` (``v_max`` a bound on every speed, the mean
    velocity being zero), Poisson number of candidate pairs
    (:func:`dsmc.collisions.candidate_rate`);
-3. candidates processed in order (:func:`dsmc.collisions.process_candidates`);
+3. candidates processed in order (:func:`dsmc.collisions.process_candidates`, or the
+   compiled sequential loop :func:`dsmc.fast.process_compiled`, same result: ``kernel``);
 4. bookkeeping: energy, collisions, physical time;
 5. when the internal ``T`` fell below ``rescale_below``: subtract the mean
    velocity (round-off drift, which cooling would otherwise amplify as
@@ -36,7 +37,7 @@ from .collisions import Direction, RoundStats, candidate_rate, draw_candidates, 
 from .state import ParticleState
 from .stats import maxwell_tail
 
-__all__ = ["Init", "HCSConfig", "Sample", "HomogeneousDSMC", "DEFAULT_STEP", "TAIL_C", "SPEED_BINS"]
+__all__ = ["Init", "Kernel", "HCSConfig", "Sample", "HomogeneousDSMC", "DEFAULT_STEP", "TAIL_C", "SPEED_BINS"]
 
 #: Default time step in nominal collisions per particle per step (see docs/dsmc.md:
 #: the scheme has no step bias; this is the fastest setting measured).
@@ -57,6 +58,17 @@ class Init(str, enum.Enum):
     EQUAL_SPEEDS = "equal_speeds"
 
 
+class Kernel(str, enum.Enum):
+    """Implementation of the collision step (both give the same velocities; numpy is the reference)."""
+
+    #: numba if importable, else numpy.
+    AUTO = "auto"
+    #: vectorised conflict-free rounds (:func:`dsmc.collisions.process_candidates`).
+    NUMPY = "numpy"
+    #: compiled sequential loop (:func:`dsmc.fast.process_compiled`, optional extra ``fast``).
+    NUMBA = "numba"
+
+
 @dataclass(frozen=True)
 class HCSConfig:
     """Parameters of a homogeneous DSMC run (validated on construction).
@@ -71,6 +83,8 @@ class HCSConfig:
     direction : contact-direction scheme (:class:`dsmc.collisions.Direction`).
     sample_every : collisions per particle between samples, > 0.
     rescale_below : rescale to T = 1 when the internal T falls below this, in (0, 1).
+    kernel : collision-step implementation (:class:`Kernel`): "auto" (numba if importable),
+        "numpy", or "numba" (error if numba is missing). :attr:`kernel_used` is the resolved one.
     """
 
     alpha: float
@@ -83,6 +97,7 @@ class HCSConfig:
     direction: Direction = Direction.KERNEL
     sample_every: float = 1.0
     rescale_below: float = 0.7
+    kernel: Kernel = Kernel.AUTO
 
     def __post_init__(self):
         object.__setattr__(self, "alpha", check_alpha(self.alpha))
@@ -102,6 +117,23 @@ class HCSConfig:
             raise ValueError(f"rescale_below = {self.rescale_below!r} is outside the valid range (0, 1)")
         object.__setattr__(self, "init", Init(self.init))
         object.__setattr__(self, "direction", Direction(self.direction))
+        try:
+            object.__setattr__(self, "kernel", Kernel(self.kernel))
+        except ValueError:
+            raise ValueError(f"kernel = {self.kernel!r} is not one of {[k.value for k in Kernel]}") from None
+        if self.kernel is Kernel.NUMBA:
+            from . import fast
+
+            fast.require()
+
+    @property
+    def kernel_used(self) -> Kernel:
+        """The kernel a run uses: ``auto`` resolved (numba if importable, else numpy)."""
+        if self.kernel is not Kernel.AUTO:
+            return self.kernel
+        from . import fast
+
+        return Kernel.NUMBA if fast.available() else Kernel.NUMPY
 
     @property
     def n(self) -> float:
@@ -115,6 +147,7 @@ class HCSConfig:
         d = asdict(self)
         d["init"] = self.init.value
         d["direction"] = self.direction.value
+        d["kernel"] = self.kernel.value  # as requested; outputs' metadata records the one used
         return d
 
 
@@ -162,6 +195,13 @@ class HomogeneousDSMC:
         self.samples: list[Sample] = []
         self.counters = RoundStats()
         self.steps_taken = 0
+        self.kernel = config.kernel_used
+        self._process = None
+        if self.kernel is Kernel.NUMBA:
+            from . import fast
+
+            fast.warm_up()  # compile or load from the cache now, not inside the first step
+            self._process = fast.process_compiled
         self._refresh()
         self._last_sample_C = self.state.collisions_per_particle
         self._last_log_T = self.state.log_temperature()
@@ -207,7 +247,10 @@ class HomogeneousDSMC:
         g_max = 2.0 * math.sqrt(self._vmax2)
         m = int(st.rng.poisson(candidate_rate(self.chi_n, g_max, N, cfg.direction) * tau))
         cand = draw_candidates(st.rng, N, m)
-        rs = process_candidates(st.v, cand, g_max, cfg.alpha, self._scratch, cfg.direction)
+        if self._process is None:
+            rs = process_candidates(st.v, cand, g_max, cfg.alpha, self._scratch, cfg.direction)
+        else:
+            rs = self._process(st.v, cand, g_max, cfg.alpha, cfg.direction)
         self._energy -= rs.energy_lost
         self._vmax2 = max(self._vmax2, rs.max_speed2)
         T_e = self.internal_T

@@ -38,6 +38,7 @@ def metadata(sim: HomogeneousDSMC, stats: HCSStatistics | None = None) -> dict:
         "seed": cfg.seed,
         "init": cfg.init.value,
         "direction": cfg.direction.value,
+        "kernel": sim.kernel.value,
         "chi": cfg.chi,
         "time": "physical time t in sigma*sqrt(m/T0), T0 = 1",
         "T": "granular temperature in units of T0",

@@ -23,6 +23,9 @@ def add_parser(sub) -> None:
     p.add_argument("--transient", type=float, default=None,
                    help="collisions per particle to discard before statistics (default: detected, MSER-5, >= 10)")
     p.add_argument("--init", choices=["maxwellian", "equal_speeds"], default="maxwellian", help="initial distribution")
+    p.add_argument("--kernel", choices=["auto", "numpy", "numba"], default="auto",
+                   help="collision-step implementation: numba (compiled, optional extra 'fast') or numpy (vectorised "
+                   "rounds, the reference); same results; default auto = numba if importable")
     p.add_argument("--seed", type=int, default=0, help="seed of numpy's Generator (PCG64), default 0")
     p.add_argument("--out", type=Path, default=Path("dsmc_hcs"), help="output folder, default ./dsmc_hcs")
     p.add_argument("--no-plots", action="store_true", help="skip the PNG plots")
@@ -39,7 +42,8 @@ def run(args: argparse.Namespace) -> int:
     from ..output import FILES, write_all
 
     cfg = HCSConfig(alpha=args.alpha, phi=args.phi, closure=args.closure, particles=args.particles,
-                    step=DEFAULT_STEP if args.step is None else args.step, seed=args.seed, init=args.init)
+                    step=DEFAULT_STEP if args.step is None else args.step, seed=args.seed, init=args.init,
+                    kernel=args.kernel)
     if not (0.0 < args.collisions <= 1e6):
         raise ValueError(f"collisions-per-particle = {args.collisions!r} is outside the valid range (0, 1e6]")
     if args.transient is not None and not (0.0 <= args.transient < args.collisions):
@@ -72,6 +76,7 @@ def run(args: argparse.Namespace) -> int:
     stats = write_all(sim, args.out, args.transient, plots=not args.no_plots)
     for line in stats.summary_lines():
         print(line)
-    print(f"{sim.state.collisions} collisions in {wall:.1f} s ({sim.state.collisions / wall:.3g} per second); "
+    print(f"{sim.state.collisions} collisions in {wall:.1f} s ({sim.state.collisions / wall:.3g} per second, "
+          f"{sim.kernel.value} kernel); "
           f"outputs in {args.out}/ ({', '.join(v for k, v in FILES.items() if not (args.no_plots and k.endswith('plot')))})")
     return 0

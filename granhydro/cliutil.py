@@ -47,3 +47,30 @@ def dispatch(prog: str, description: str, modules: Sequence[str], argv: Sequence
         print(f"{prog} {args.command}: error: {msg}", file=sys.stderr)
         return EXIT_BAD_INPUT
     return int(rc or 0)
+
+
+def reparse_case_items(args: argparse.Namespace, prog: str, add_options) -> list[str]:
+    """Options may follow the case file: parse ``args.items`` (an argparse REMAINDER) again.
+
+    ``add_options(parser)`` registers the command's options on a fresh parser; every option
+    found in the remainder overrides ``args``.  Returns the positional items left over
+    (the case file, then ``section.key=value`` overrides).
+    """
+    rest = OneLineParser(prog=prog)
+    add_options(rest)
+    rest.add_argument("items", nargs="*")
+    more = rest.parse_intermixed_args(args.items)
+    for k, v in vars(more).items():
+        if k != "items" and v not in (None, False):
+            setattr(args, k, v)
+    return list(more.items)
+
+
+def split_case_items(items: list[str], default_case: str | None = None) -> tuple[str | None, list[str]]:
+    """``(case, overrides)`` from positional items: an optional case file, then ``section.key=value``."""
+    items = list(items)
+    case = items.pop(0) if items and "=" not in items[0] else default_case
+    bad = [x for x in items if "=" not in x]
+    if bad:
+        raise UsageError(f"{bad[0]!r} is not an override section.key=value (only one case file may be given)")
+    return case, items

@@ -45,39 +45,24 @@ def _options(p, run_only: bool = True):
 
 def parse_items(args, prog: str):
     """(case, overrides) from the intermixed remainder; options after the case file are honoured."""
-    from granhydro.cliutil import OneLineParser, UsageError
+    from pathlib import Path
+
+    from granhydro.cliutil import UsageError, reparse_case_items, split_case_items
 
     run_only = hasattr(args, "restart")  # dsmc run (granhydro compare shares the rest)
-    rest = OneLineParser(prog=prog)
-    _options(rest, run_only)
-    rest.add_argument("items", nargs="*")
-    more = rest.parse_intermixed_args(args.items)
-    keys = ["particles", "replicas", "out", "force", "no_progress"]
-    keys += ["restart", "scheduler", "workers"] if run_only else []
-    for k in keys:
-        v = getattr(more, k)
-        if v not in (None, False):
-            setattr(args, k, v)
+    items = reparse_case_items(args, prog, lambda p: _options(p, run_only))
     if not run_only:
         args.restart = None
     elif args.scheduler is not None and args.workers is not None:
         raise UsageError("give either --scheduler (a running cluster) or --workers (a local one), not both")
-    items = list(more.items)
     if not items or "=" in items[0]:
         if args.restart is None:
             raise UsageError("a case file is required (e.g. shear_mode_1d.toml), then overrides section.key=value")
-        from pathlib import Path
-
         case = Path(args.restart) / "case.toml"
         if not case.is_file():
             raise UsageError(f"--restart {args.restart}: no case.toml there (not a dsmc run folder)")
-        case = str(case)
-    else:
-        case = items.pop(0)
-    bad = [x for x in items if "=" not in x]
-    if bad:
-        raise UsageError(f"{bad[0]!r} is not an override section.key=value (only one case file may be given)")
-    overrides = list(items)
+        items.insert(0, str(case))
+    case, overrides = split_case_items(items)
     if args.particles is not None:
         overrides.append(f"dsmc.particles={args.particles}")
     if args.replicas is not None:

@@ -30,27 +30,12 @@ def _options(p):
 
 
 def run(args) -> int:
-    from ..cliutil import EXIT_RUN_FAILED, UsageError
+    from ..cliutil import EXIT_RUN_FAILED, UsageError, reparse_case_items, split_case_items
     from ..output import CheckpointError, OutdirInUse, load_restart
     from ..scene import SceneError, load_scene
     from ..solver import Simulation, SimulationError
 
-    from ..cliutil import OneLineParser
-
-    # options may follow the case file: parse the remainder again, intermixed
-    rest = OneLineParser(prog="granhydro run")
-    _options(rest)
-    rest.add_argument("items", nargs="*")
-    more = rest.parse_intermixed_args(args.items)
-    for k in ("out", "force", "restart", "no_progress"):
-        if getattr(more, k):
-            setattr(args, k, getattr(more, k))
-    items = list(more.items)
-    case = items.pop(0) if items and "=" not in items[0] else None
-    overrides = items
-    bad = [x for x in overrides if "=" not in x]
-    if bad:
-        raise UsageError(f"{bad[0]!r} is not an override section.key=value (only one case file may be given)")
+    case, overrides = split_case_items(reparse_case_items(args, "granhydro run", _options))
     try:
         scene = load_scene(case, overrides)
     except SceneError as exc:

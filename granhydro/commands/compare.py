@@ -122,8 +122,9 @@ def run(args) -> int:
     table["hydro"].append(slope(H["scaled_time"], H["mean_T"]))
     table["dsmc"].append(float(np.mean(per)))
     table["dsmc_stderr"].append(float(np.std(per, ddof=1) / math.sqrt(R)) if R > 1 else float("nan"))
-    lines.append(f"cooling d ln T/ds: Haff {zs:.5g}; hydro {table['hydro'][-1]:.5g}; dsmc {table['dsmc'][-1]:.5g} "
-                 f"+- {table['dsmc_stderr'][-1]:.2g}")
+    err = table["dsmc_stderr"][-1]
+    err_txt = f"+- {err:.2g}" if math.isfinite(err) else "(no error bar from 1 replica: use --replicas >= 3)"
+    lines.append(f"cooling d ln T/ds: Haff {zs:.5g}; hydro {table['hydro'][-1]:.5g}; dsmc {table['dsmc'][-1]:.5g} {err_txt}")
     from ..output import run_metadata
 
     meta = run_metadata(sim.alpha, scene.material.phi, sim.closure, T0=sim.T_ref, replicas=R,

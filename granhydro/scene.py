@@ -10,8 +10,8 @@ Every key documents its unit.  Unknown keys, wrong types and out-of-range values
 before anything is run or written.  ``key=value`` overrides (``domain.cells=64``) are applied
 to the raw table before validation, so they are checked the same way.
 
-Units: code units ``m = sigma = k_B = 1``; the initial mean temperature ``material.T0`` fixes the
-time unit.  ``l = v0/nu_H`` is the HCS length unit (constant in time), ``L_perp`` and ``L_par``
+Units: code units ``m = sigma = k_B = 1``; temperatures are in an energy unit epsilon
+(``material.T0`` is given in epsilon) and times in ``sigma sqrt(m/epsilon)``.  ``l = v0/nu_H`` is the HCS length unit (constant in time), ``L_perp`` and ``L_par``
 are the critical box sides of the shear and heat instabilities (:mod:`granhydro.stability`).
 Scaled HCS variables: ``s`` (``ds = nu_H dt``), ``rho = n/<n> - 1``, ``u = U/v0_H``, ``theta = T/T_H``.
 """
@@ -102,8 +102,9 @@ class LinearSolver(str, enum.Enum):
     CGS = "cgs"  # conjugate gradients squared
 
 
-def _meta(unit: str, lo=None, hi=None, lo_open=False, hi_open=False, doc: str = ""):
-    return {"unit": unit, "lo": lo, "hi": hi, "lo_open": lo_open, "hi_open": hi_open, "doc": doc}
+def _meta(unit: str, lo=None, hi=None, lo_open=False, hi_open=False, doc: str = "", inf_ok: bool = False):
+    """Field metadata: unit, range, doc; ``inf_ok``: ``inf`` is allowed and means "no limit"."""
+    return {"unit": unit, "lo": lo, "hi": hi, "lo_open": lo_open, "hi_open": hi_open, "doc": doc, "inf_ok": inf_ok}
 
 
 # --------------------------------------------------------------------------------------------
@@ -117,7 +118,7 @@ class Material:
     phi: float = field(default=0.1, metadata=_meta("1", 0.0, 0.63, lo_open=True, doc="mean solid fraction pi n sigma^3/6"))
     closure: str = field(default="carnahan_starling", metadata=_meta("-", doc="contact-value closure name"))
     phi_max: float = field(default=float("nan"), metadata=_meta("1", doc="closure validity limit (nan: closure default)"))
-    T0: float = field(default=1.0, metadata=_meta("m sigma^2/tau^2", 0.0, None, lo_open=True, doc="initial mean temperature"))
+    T0: float = field(default=1.0, metadata=_meta("eps (energy unit)", 1e-100, 1e100, doc="initial mean temperature; sets the time unit"))
 
     def __post_init__(self):
         from .closures import get_closure
@@ -196,7 +197,7 @@ class Numerics:
     cfl: float = field(default=0.5, metadata=_meta("1", 0.0, 1.5, lo_open=True, doc="dt <= cfl dx / max(c + |U|)"))
     fourier: float = field(default=0.5, metadata=_meta("1", 0.0, 1.2, lo_open=True, doc="dt <= fourier / (2 D sum 1/dx^2), D the largest diffusivity"))
     collision_dt: float = field(default=0.5, metadata=_meta("mean free times", 0.0, 2.0, lo_open=True, doc="dt <= collision_dt / max nu"))
-    dt_max: float = field(default=math.inf, metadata=_meta("1/nu_0 (scaled time)", 0.0, None, lo_open=True, doc="largest step"))
+    dt_max: float = field(default=math.inf, metadata=_meta("1/nu_0 (scaled time)", 0.0, None, lo_open=True, doc="largest step", inf_ok=True))
     convection: str = field(default="central", metadata=_meta("-", doc="central | upwind | muscl: added face dissipation (granhydro.solver.convection)"))
     rhie_chow: float = field(default=0.25, metadata=_meta("1", 0.0, 1.0, doc="pressure-smoothing face correction of the mass flux (0 = off)"))
     # implicit (fipy_*) schemes only; the explicit schemes ignore them
@@ -213,9 +214,9 @@ class Numerics:
 class Stop:
     """When to stop: whichever limit is reached first (inf = no limit)."""
 
-    scaled_time: float = field(default=200.0, metadata=_meta("1/nu_H (s)", 0.0, None, lo_open=True, doc="scaled time s"))
-    collisions: float = field(default=math.inf, metadata=_meta("per particle", 0.0, None, lo_open=True, doc="collisions per particle"))
-    wall_time: float = field(default=math.inf, metadata=_meta("s", 0.0, None, lo_open=True, doc="wall-clock seconds"))
+    scaled_time: float = field(default=200.0, metadata=_meta("1/nu_H (s)", 0.0, None, lo_open=True, doc="scaled time s", inf_ok=True))
+    collisions: float = field(default=math.inf, metadata=_meta("per particle", 0.0, None, lo_open=True, doc="collisions per particle", inf_ok=True))
+    wall_time: float = field(default=math.inf, metadata=_meta("s", 0.0, None, lo_open=True, doc="wall-clock seconds", inf_ok=True))
     max_steps: int = field(default=10**9, metadata=_meta("-", 1, None, doc="time steps"))
     max_phi: float = field(default=1.0, metadata=_meta("1", 0.0, 1.0, lo_open=True, doc="stop when the largest local phi exceeds this"))
 
@@ -282,8 +283,14 @@ class Scene:
         if self.initial.kind in (InitialKind.SHEAR, InitialKind.LONGITUDINAL):
             if AXES.index(self.initial.direction) >= d:
                 raise SceneError(f"initial.direction = {self.initial.direction!r} is not a resolved axis of a {d}D domain")
-        if self.initial.kind is InitialKind.LONGITUDINAL and self.material.alpha == 1.0 and self.initial.branch == 0:
-            pass  # the elastic branch 0 is the (neutral) heat mode: allowed
+        if d:
+            dx = min(L / N for L, N in zip(self.box_sigma(), self.domain.shape()))
+            if not (MIN_CELL_SIGMA <= dx and math.isfinite(dx)):
+                raise SceneError(
+                    f"domain.length = {list(self.domain.length)!r} {self.domain.length_unit.value} with domain.cells = "
+                    f"{list(self.domain.cells)!r} gives cells of {dx:.3g} sigma: outside the valid range "
+                    f"{MIN_CELL_SIGMA} sigma <= dx < inf"
+                )
 
     @property
     def dsmc(self) -> DSMCSettings:
@@ -334,6 +341,9 @@ class Scene:
 # --------------------------------------------------------------------------------------------
 # generic loading
 # --------------------------------------------------------------------------------------------
+#: Smallest cell side (sigma): far below any hydrodynamic scale, above round-off of the grid geometry.
+MIN_CELL_SIGMA = 1e-6
+
 _SECTIONS = {"material": Material, "domain": Domain, "initial": Initial, "numerics": Numerics, "stop": Stop, "output": Output}
 
 
@@ -372,8 +382,10 @@ def _convert(key: str, tp, value, m):
         if isinstance(value, bool) or not isinstance(value, (int, float)):
             raise SceneError(f"{key} = {value!r} must be a number ({_range_text(m)})")
         value = float(value)
-        if math.isnan(value) and m.get("lo") is not None:
-            raise SceneError(f"{key} = nan is outside the valid range {_range_text(m)}")
+        if math.isnan(value):
+            raise SceneError(f"{key} = nan is outside the valid range {_range_text(m)} ({m.get('unit')})")
+        if math.isinf(value) and not m.get("inf_ok"):
+            raise SceneError(f"{key} = {value!r} must be finite: valid range {_range_text(m)} ({m.get('unit')})")
     elif tp is str:
         if not isinstance(value, str):
             raise SceneError(f"{key} = {value!r} must be a string")

@@ -68,9 +68,8 @@ def test_unknown_section_and_dsmc_section_is_kept():
 
 
 def test_critical_length_units_undefined_when_elastic():
-    sc = parse_scene("[material]\nalpha = 1.0\n[domain]\nlength_unit = \"L_perp\"\n")
     with pytest.raises(SceneError, match="length_unit = 'L_perp' is undefined"):
-        sc.box_sigma()
+        parse_scene("[material]\nalpha = 1.0\n[domain]\nlength_unit = \"L_perp\"\n")  # refused at load
 
 
 def test_overrides_parse_toml_values_and_inf():

@@ -5,7 +5,7 @@ import math
 from typing import Any
 
 #: Code units, written into every output file.
-UNITS = "code units m = sigma = k_B = 1 (time unit sigma*sqrt(m/(k_B*T0)) with T0 the initial temperature)"
+UNITS = "code units m = sigma = k_B = 1; temperature in an energy unit eps (T0 given in eps); time in sigma*sqrt(m/eps)"
 
 
 def run_metadata(alpha: float, phi: float, closure: Any, *, T0: float = 1.0, **extra: Any) -> dict[str, Any]:

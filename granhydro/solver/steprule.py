@@ -40,6 +40,11 @@ def amplification(scheme: str, z: np.ndarray) -> np.ndarray:
     raise ValueError(f"time_scheme = {scheme!r} has no explicit amplification factor")
 
 
+def _state_temperature(sim) -> float:
+    """The HCS temperature in the units of the state: T_ref in the scaled frame, T_H(t) in physical variables."""
+    return sim.T_ref if sim.scaled else sim.T_H()
+
+
 def spectrum(sim, ntheta: int = 129) -> np.ndarray:
     """Eigenvalues (units nu_H) of the linearised discrete operator on grid wave numbers."""
     lin = sim.scene.linear()
@@ -47,13 +52,14 @@ def spectrum(sim, ntheta: int = 129) -> np.ndarray:
     dx = np.asarray(box.dx) / lin.l  # in l
     theta = np.linspace(0.0, math.pi, ntheta)[1:]
     n, U, T = sim.model.primitives(sim.Q)
-    v0 = math.sqrt(2.0 * sim.T_ref)
+    T_now = _state_temperature(sim)
+    v0 = math.sqrt(2.0 * T_now)
     u_max = float(np.max(np.sqrt(np.sum(U * U, axis=0)))) / v0 if U.size else 0.0
     lams = []
     families = [np.eye(box.dimension)[int(np.argmin(dx))], np.ones(box.dimension)]  # one axis, diagonal
     from ..closures import transport
 
-    nm, Tm = np.array([sim.n_mean]), np.array([sim.T_ref])
+    nm, Tm = np.array([sim.n_mean]), np.array([T_now])
     c = float(sim.model.sound_speed(nm, Tm, transport(nm, Tm, sim.alpha, sim.closure))[0]) / v0
     zs = lin.zeta_star
     for fam in families:
@@ -99,7 +105,8 @@ def check_step_rule(sim) -> None:
         return  # IMEX: diffusion and cooling implicit; its explicit part is bounded by numerics.cfl alone
     lim = sim.step_limits()
     dt = min(lim.values())
-    dt_s = dt * sim.nu_ref  # scaled time (t = 0: nu_H = nu_ref in either frame)
+    # the step in scaled time: nu_H is constant in the scaled frame, nu_H(t) in physical variables
+    dt_s = dt * (sim.nu_ref if sim.scaled else float(sim.hcs.nu_H(sim.time)))
     lams = spectrum(sim)
     rate = spurious_rate(scheme, dt_s, lams)
     if rate <= SPURIOUS_RATE:

@@ -71,7 +71,7 @@ def advise(alpha: float, phi: float, box: float, accuracy: float, dimension: int
     fundamental mode's growth rates and of the cooling (e.g. 0.01); ``scaled_time``: run length s.
     """
     from .closures import check_alpha, get_closure, n_from_phi, transport
-    from .solver.model import Model
+    from .solver.model import sound_speed
     from .stability import LinearHCS
 
     check_alpha(alpha)
@@ -107,9 +107,7 @@ def advise(alpha: float, phi: float, box: float, accuracy: float, dimension: int
     v0 = math.sqrt(2.0)
     nu = float(tr.nu[0])
     lu = v0 / nu  # l in code units at T = 1
-    model = Model.__new__(Model)
-    model.closure, model.transfer = cl, cl.collisional_transfer
-    c = float(model.sound_speed(n, T, tr)[0]) / v0
+    c = float(sound_speed(n, T, tr, cl)[0]) / v0
     D = float(max((4 / 3 * tr.eta[0] + tr.kappa[0]) / n[0], 2 * tr.lam[0] / (3 * n[0]))) / (lu * v0)
     dx = box / need / lin.l
     limits = {"collision": cdt, "cfl": CFL * dx / (dimension * c), "diffusion": FOURIER / (2 * D * dimension / dx**2)}

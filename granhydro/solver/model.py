@@ -175,12 +175,8 @@ class Model:
 
     # --- time-step limits ---------------------------------------------------------------
     def sound_speed(self, n, T, tr):
-        """Adiabatic sound speed ``c^2 = (dp/dn)_T + (2 T / 3 n^2) (dp/dT)_n^2``."""
-        z = tr.p / (n * T) - 1.0  # collisional part 2 (1 + alpha) phi chi
-        g = self.closure.dlnchi_dlnphi(phi_from_n(n)) if self.transfer else 0.0
-        p_n = T * (1.0 + z * (2.0 + g))
-        p_T = n * (1.0 + z)
-        return np.sqrt(p_n + (2.0 * T / (3.0 * n * n)) * p_T * p_T)
+        """Adiabatic sound speed at (n, T) with the coefficients ``tr`` (see :func:`sound_speed`)."""
+        return sound_speed(n, T, tr, self.closure)
 
     def dt_limits(self, Q, cfl: float, fourier: float, collision_dt: float, cached=None) -> dict:
         """Step limits at Q (``cached``: the ``(n, U, T, tr)`` of a just-evaluated :meth:`rhs` at Q)."""
@@ -202,6 +198,19 @@ class Model:
             inv = sum(1.0 / h**2 for h in box.dx)
             lim["diffusion"] = fourier / (2.0 * float(np.max(D)) * inv)
         return lim
+
+
+def sound_speed(n, T, tr, closure: Closure):
+    """Adiabatic sound speed ``c^2 = (dp/dn)_T + (2 T / 3 n^2) (dp/dT)_n^2``.
+
+    ``tr`` is :func:`granhydro.closures.transport` at (n, T); the collisional part of the
+    pressure is read off ``tr.p`` (0 for a closure without collisional transfer).
+    """
+    z = tr.p / (n * T) - 1.0  # collisional part 2 (1 + alpha) phi chi
+    g = closure.dlnchi_dlnphi(phi_from_n(n)) if closure.collisional_transfer else 0.0
+    p_n = T * (1.0 + z * (2.0 + g))
+    p_T = n * (1.0 + z)
+    return np.sqrt(p_n + (2.0 * T / (3.0 * n * n)) * p_T * p_T)
 
 
 def frame_rate(alpha: float, n_mean: float, T_ref: float, closure: Closure) -> float:

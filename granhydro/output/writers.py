@@ -262,7 +262,18 @@ class Writers:
         return iter(self.writers)
 
 
-class VTKSeriesWriter(Writer):
+class _SeriesWriter(Writer):
+    """A writer of one file per snapshot indexed by a ``.pvd`` (``self.series``, ``self.outdir``)."""
+
+    def resume(self, point: Any, previous: Any = None) -> int:
+        keep = super().resume(point, previous)
+        self.series = PVDSeries(self.series.path)
+        for e in self.series.truncate_after(keep):
+            (self.outdir / e.file).unlink(missing_ok=True)
+        return keep
+
+
+class VTKSeriesWriter(_SeriesWriter):
     """``OUTDIR/<prefix>_<step:09d>.vtr`` per snapshot plus ``OUTDIR/<prefix>.pvd`` (and ``_scaled.pvd``)."""
 
     def __init__(self, outdir: str | os.PathLike, schedule: Schedule | None = None, prefix: str = "fields"):
@@ -282,12 +293,6 @@ class VTKSeriesWriter(Writer):
         self.series.add(p.name, snap.time, snap.scaled_time, step=snap.step,
                         collisions_per_particle=snap.collisions_per_particle)
 
-    def resume(self, point: Any, previous: Any = None) -> int:
-        keep = super().resume(point, previous)
-        self.series = PVDSeries(self.series.path)
-        for e in self.series.truncate_after(keep):
-            (self.outdir / e.file).unlink(missing_ok=True)
-        return keep
 
 
 def _fmt(x: Any) -> str:
@@ -431,7 +436,7 @@ class CheckpointWriter(Writer):
         self.last_written_step = clock.step
 
 
-class ParticleSeriesWriter(Writer):
+class ParticleSeriesWriter(_SeriesWriter):
     """dsmc particle snapshots ``OUTDIR/<prefix>_<step:09d>.vtu`` plus ``<prefix>.pvd`` (off unless created).
 
     ``particles``: zero-argument callable returning ``(positions, velocities)``
@@ -462,9 +467,3 @@ class ParticleSeriesWriter(Writer):
         self.series.add(p.name, clock.time, clock.scaled_time, step=clock.step,
                         collisions_per_particle=clock.collisions_per_particle)
 
-    def resume(self, point: Any, previous: Any = None) -> int:
-        keep = super().resume(point, previous)
-        self.series = PVDSeries(self.series.path)
-        for e in self.series.truncate_after(keep):
-            (self.outdir / e.file).unlink(missing_ok=True)
-        return keep

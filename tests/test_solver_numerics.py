@@ -1,5 +1,6 @@
 """Solver numerics: conservation in 2D, the checkerboard, clean stops, restart, 3D, the CLI."""
 import math
+import re
 
 import numpy as np
 import pytest
@@ -50,16 +51,31 @@ def test_shortest_wavelength_density_mode_decays(alpha):
         assert _checkerboard(0.0, alpha) > 0.99  # the test can fail: the plain central scheme keeps it
 
 
-def test_unphysical_state_stops_cleanly_with_last_good_state(tmp_path, capsys):
+@pytest.mark.parametrize("scheme, phi_max, extra", [
+    ("ssprk3", 0.14, ["domain.cells=32"]),
+    # the IMEX stage density is checked before the closure sees it (was the closure's ValueError: exit 2, nothing kept)
+    ("fipy_imex", 0.12, ["domain.cells=16", "initial.amplitude=0.2"]),
+])
+def test_unphysical_state_stops_cleanly_with_last_good_state(tmp_path, capsys, scheme, phi_max, extra):
+    from granhydro.output import load_restart
+
     out = tmp_path / "run"
-    rc = main(["run", "default_cluster_2d.toml", "--out", str(out), "--no-progress", "domain.cells=32",
-               "material.phi_max=0.14", "stop.scaled_time=1000"])
-    assert rc == 1
+    rc = main(["run", "default_cluster_2d.toml", "--out", str(out), "--no-progress", *extra,
+               f"material.phi_max={phi_max}", "stop.scaled_time=1000", f"numerics.time_scheme={scheme}"])
     err = capsys.readouterr().err
-    assert "phi = 0.14" in err and "outside the valid range phi <= 0.14" in err and "scaled time s =" in err and "x=" in err
-    assert list((out / "checkpoints").glob("checkpoint_*.npz")) and (out / "error.txt").exists()
+    assert rc == 1, err
+    assert f"phi = {phi_max}" in err and f"outside the valid range phi <= {phi_max}" in err and "scaled time s =" in err and "x=" in err
+    bad_step = int(re.search(r"unphysical state at step (\d+)", err).group(1))
+    assert bad_step >= 2 and (out / "error.txt").exists()
     cols, meta = read_csv(out / "diagnostics.csv")
-    assert cols["max_phi"][-1] <= 0.14 and meta["closure"] == "carnahan_starling"
+    assert cols["max_phi"][-1] <= phi_max and meta["closure"] == "carnahan_starling"
+    # the checkpoint is the last good state: it loads, it is physical, it is the step before the bad one
+    arrays, cmeta, _ = load_restart(out, code="granhydro", case_text=(out / "case.toml").read_text())
+    assert cmeta["reason"] == "error" and cmeta["step"] == int(arrays["step"]) == bad_step - 1
+    assert cols["step"][-1] == bad_step - 1
+    sim = Simulation.from_state(load_scene(str(out / "case.toml")), arrays)  # validates the state (model.check)
+    sim.model.check(arrays["Q"])
+    assert float(np.max(sim.diagnostics()["max_phi"])) <= phi_max
 
 
 def test_stop_on_max_phi_is_a_normal_stop():

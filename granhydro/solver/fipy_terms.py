@@ -305,6 +305,13 @@ class FipyTerms:
         # first iterate: the guess's momentum at the stage density, so that the lagged frame term
         # gamma n U carries the guess's total momentum (zero stays zero: conservation per sweep)
         U = guess[1 : 1 + nc] / n
+        # validate the stage density (the explicit part) before any closure sees it: an unphysical
+        # stage is a StateError (a clean stop with the last good state), not the closure's ValueError
+        Y = np.empty_like(B)
+        Y[0] = n
+        Y[1 : 1 + nc] = n * U
+        Y[-1] = 1.5 * n * T + 0.5 * n * np.sum(U * U, axis=0)
+        m.check(Y)
         self.n_c.setValue(n)
         self.n15_c.setValue(1.5 * n)
         self.last_sweep_change = float("nan")

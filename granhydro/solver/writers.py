@@ -8,7 +8,8 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from ..output import CheckpointWriter, Clock, DiagnosticsWriter, Schedule, VTKSeriesWriter, Writers, prepare_outdir, run_metadata
+from ..output import (CheckpointWriter, Clock, DiagnosticsWriter, Schedule, VTKSeriesWriter, Writers, atomic_write_text,
+                      prepare_outdir, run_metadata)
 
 
 class RunWriter:
@@ -57,8 +58,10 @@ class RunWriter:
         self.writers.update(self.clock(), self.sim.snapshot, self.sim.diagnostics)
 
     def failed(self, message: str):
-        (self.out / "error.txt").write_text(message + "\n", encoding="utf-8")
-        self.writers.stop(self.clock(), self.sim.snapshot, self.sim.diagnostics, reason="error")
+        try:
+            atomic_write_text(self.out / "error.txt", message + "\n")
+        finally:  # the last good state is kept even when error.txt cannot be written
+            self.writers.stop(self.clock(), self.sim.snapshot, self.sim.diagnostics, reason="error")
 
     def finish(self, summary, reason="end"):
         self.writers.stop(self.clock(), self.sim.snapshot, self.sim.diagnostics, reason=reason)

@@ -9,7 +9,8 @@ from pathlib import Path
 
 import pytest
 
-from granhydro.output import load_restart
+from granhydro.cli import main
+from granhydro.output import load_checkpoint, load_restart
 from granhydro.scene import load_scene
 from granhydro.solver import build
 from granhydro.solver.writers import RunWriter
@@ -38,3 +39,53 @@ def test_error_txt_is_written_atomically(tmp_path, monkeypatch):
     assert load_restart(out, code="granhydro")[1]["reason"] == "error"
     w.failed("unphysical state at step 3")
     assert (out / "error.txt").read_text() == "unphysical state at step 3\n"
+
+
+RUN = ["default_cluster_2d.toml", "domain.cells=16", "stop.scaled_time=40", "output.diagnostics_every=3",
+       "output.snapshot_interval=10", "--no-progress"]
+VARIABLES = ["scaled", "physical"]
+
+
+def _final_checkpoint(out):
+    from granhydro.output.checkpoint import list_checkpoints
+
+    return load_checkpoint(list_checkpoints(out)[-1][1])
+
+
+def assert_same_run(a: Path, b: Path):
+    """Same final state (bitwise), byte-identical diagnostics.csv and .pvd series, the same .vtr files."""
+    arr_a, meta_a = _final_checkpoint(a)
+    arr_b, meta_b = _final_checkpoint(b)
+    assert arr_a["Q"].tobytes() == arr_b["Q"].tobytes()
+    for k in ("step", "time", "collisions"):
+        assert arr_a[k] == arr_b[k], k
+    assert meta_a["step"] == meta_b["step"] and meta_a["scaled_time"] == meta_b["scaled_time"]
+    assert (a / "diagnostics.csv").read_bytes() == (b / "diagnostics.csv").read_bytes()
+    vtr_a = sorted(p.name for p in a.glob("*.vtr"))
+    assert vtr_a == sorted(p.name for p in b.glob("*.vtr")) and len(vtr_a) >= 3
+    for name in ("fields.pvd", "fields_scaled.pvd"):
+        assert (a / name).read_bytes() == (b / name).read_bytes(), name
+
+
+@pytest.fixture(scope="module")
+def uninterrupted(tmp_path_factory):
+    refs = {}
+    for v in ("scaled", "physical"):
+        out = tmp_path_factory.mktemp(f"ref_{v}") / "o"
+        assert main(["run", *RUN, f"numerics.variables={v}", "--out", str(out)]) == 0
+        refs[v] = out
+    return refs
+
+
+@pytest.mark.parametrize("variables", VARIABLES)
+def test_restart_in_chunks_equals_uninterrupted(variables, uninterrupted, tmp_path, capsys):
+    """Stopped every 7 steps (off the diagnostics and snapshot schedules) and continued with --restart."""
+    out = tmp_path / "o"
+    chunk = [*RUN, f"numerics.variables={variables}", "stop.max_steps=7", "--out", str(out)]
+    assert main(["run", *chunk]) == 0
+    chunks = 1
+    while "stopped on max_steps" in capsys.readouterr().out:
+        assert main(["run", "--restart", *chunk]) == 0
+        chunks += 1
+    assert chunks >= 3, chunks
+    assert_same_run(uninterrupted[variables], out)

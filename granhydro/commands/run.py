@@ -34,6 +34,7 @@ def run(args) -> int:
     from ..output import CheckpointError, OutdirInUse, load_restart
     from ..scene import SceneError, load_scene
     from ..solver import Simulation, SimulationError
+    from ..solver.simulation import resolved_toml
 
     case, overrides = split_case_items(reparse_case_items(args, "granhydro run", _options))
     try:
@@ -42,13 +43,13 @@ def run(args) -> int:
         raise UsageError(str(exc)) from None
     out = args.out or scene.output.dir
     try:
+        meta = None
         if args.restart:
-            sim0 = Simulation(scene)
-            arrays, _meta, _p = load_restart(out, code="granhydro", case_text=sim0.resolved_toml())
+            arrays, meta, _p = load_restart(out, code="granhydro", case_text=resolved_toml(scene))
             sim = Simulation.from_state(scene, arrays)
         else:
             sim = Simulation(scene)
-        summary = sim.run(out=out, progress=not args.no_progress, force=args.force, restart=args.restart)
+        summary = sim.run(out=out, progress=not args.no_progress, force=args.force, restart=args.restart, restart_meta=meta)
     except (OutdirInUse, CheckpointError) as exc:
         raise UsageError(str(exc)) from None
     except SimulationError as exc:

@@ -269,8 +269,13 @@ class Simulation:
             return s_end / self.nu_ref
         return float(self.hcs.physical_time(s_end))
 
-    def run(self, out: str | Path | None = None, progress: bool | None = None, force: bool = True, restart: bool = False) -> dict:
+    def run(self, out: str | Path | None = None, progress: bool | None = None, force: bool = True, restart: bool = False,
+            restart_meta: dict | None = None) -> dict:
         """Run to the scene's stop condition; write outputs under ``out`` (None: no files).
+
+        ``restart``: continue the run in ``out``; ``restart_meta``: the meta of the checkpoint the
+        state was loaded from (:func:`granhydro.output.load_restart`), so that the writers resume
+        their schedules exactly where the uninterrupted run would be.
 
         Returns a summary dict (cells, steps, wall time, cell-steps per second, reason).
         """
@@ -285,7 +290,7 @@ class Simulation:
         reason = "scaled_time"
         self.history = [self.diagnostics()]
         if writer:
-            writer.start()
+            writer.start(restart_meta)
         bar = None
         if progress:
             from tqdm import tqdm
@@ -358,7 +363,12 @@ class Simulation:
         return {k: [row.get(k, float("nan")) for row in self.history] for k in keys}
 
     def resolved_toml(self) -> str:
-        return scene_to_toml(self.scene, header="resolved granhydro scene (every key, defaults filled in)")
+        return resolved_toml(self.scene)
+
+
+def resolved_toml(scene: Scene) -> str:
+    """The resolved scene's TOML as written to ``OUTDIR/case.toml`` (the identity of a run's case)."""
+    return scene_to_toml(scene, header="resolved granhydro scene (every key, defaults filled in)")
 
 
 def build(scene: Scene | str | Path | None = None, overrides=()) -> Simulation:

@@ -48,9 +48,15 @@ class RunWriter:
         s = self.sim
         return Clock(s.step, s.physical_time, s.scaled_time, s.collisions)
 
-    def start(self):
+    def start(self, restart_meta=None):
+        """Step 0: every writer fires; on a restart the schedules resume from the checkpoint's meta.
+
+        ``restart_meta``: the meta dict of the checkpoint the state was loaded from (it holds the
+        clock before the stop, so output written only because of that stop is dropped and the
+        split run's files equal an uninterrupted run's); without it, the current clock.
+        """
         if self.restart:
-            self.writers.resume(self.clock())
+            self.writers.resume(restart_meta if restart_meta is not None else self.clock())
         else:
             self.writers.update(self.clock(), self.sim.snapshot, self.sim.diagnostics)
 

@@ -38,6 +38,7 @@ import numpy as np
 
 from granhydro.closures import C_KINETIC_MODEL, n_from_phi, phi_from_n
 from granhydro.hcs import HCS
+from granhydro.interrupt import DeferredInterrupt as _DeferredInterrupt
 from granhydro.output.writers import Writer
 from granhydro.scene import DSMCScheme, InitialKind, Scene, scene_to_toml
 
@@ -608,41 +609,6 @@ def _window_gate(sim: SceneDSMC, schedule_interval: float, s_end: float, window:
     else:
         target = s_end
     return target - s < window - 1e-12
-
-
-class _DeferredInterrupt:
-    """Ctrl-C (SIGINT) while a step runs is taken at the end of the step (main thread only).
-
-    ``pending`` is set by the first Ctrl-C; the run loop then stops cleanly with a checkpoint.
-    A second Ctrl-C raises ``KeyboardInterrupt`` at once (the state may then be torn: no checkpoint).
-    """
-
-    def __init__(self):
-        self.pending = False
-        self._old = None
-
-    def _handler(self, signum, frame):
-        if self.pending:
-            raise KeyboardInterrupt
-        self.pending = True
-
-    def __enter__(self):
-        import signal
-        import threading
-
-        if threading.current_thread() is threading.main_thread():
-            try:
-                self._old = signal.signal(signal.SIGINT, self._handler)
-            except ValueError:  # pragma: no cover - embedded interpreters
-                self._old = None
-        return self
-
-    def __exit__(self, *exc):
-        import signal
-
-        if self._old is not None:
-            signal.signal(signal.SIGINT, self._old)
-        return False
 
 
 def _rows_from_csv(path: Path, keys: list, types: dict) -> list[dict]:

@@ -5,6 +5,9 @@ Small 2D cluster runs (16^2 cells, a few dozen steps): what is tested is bookkee
 """
 from __future__ import annotations
 
+import os
+import subprocess
+import sys
 from pathlib import Path
 
 import pytest
@@ -89,3 +92,44 @@ def test_restart_in_chunks_equals_uninterrupted(variables, uninterrupted, tmp_pa
         chunks += 1
     assert chunks >= 3, chunks
     assert_same_run(uninterrupted[variables], out)
+
+
+CHILD = """
+import os, signal, sys
+from granhydro.solver.simulation import Simulation
+
+K = int(os.environ["GRANHYDRO_TEST_SIGINT_AT"])
+orig = Simulation.advance
+
+
+def advance(self, dt, first=None):
+    if self.step == K:
+        os.kill(os.getpid(), signal.SIGINT)  # a real Ctrl-C, delivered inside the step that starts at K
+    return orig(self, dt, first)
+
+
+Simulation.advance = advance
+from granhydro.cli import main
+
+sys.exit(main(sys.argv[1:]))
+"""
+
+
+def test_ctrl_c_checkpoints_exits_130_and_restart_equals_uninterrupted(uninterrupted, tmp_path):
+    out = tmp_path / "o"
+    env = dict(os.environ, GRANHYDRO_TEST_SIGINT_AT="20", FIPY_SOLVERS="scipy")
+    r = subprocess.run([sys.executable, "-c", CHILD, "run", *RUN, "--out", str(out)], env=env,
+                       capture_output=True, text=True, timeout=120)
+    assert r.returncode == 130, r.stderr
+    lines = r.stderr.strip().splitlines()
+    assert len(lines) == 1 and "Traceback" not in r.stderr, r.stderr
+    assert lines[0].startswith("granhydro run: interrupted at s = ")
+    assert lines[0].endswith(f"checkpoint written; continue with: granhydro run --restart --out {out}")
+    # the Ctrl-C is taken at the end of the step it came in: a checkpoint of that completed step
+    arrays, meta = _final_checkpoint(out)
+    assert meta["reason"] == "interrupt" and meta["step"] == int(arrays["step"]) == 21
+    assert f"s = {meta['scaled_time']:.6g}," in lines[0]
+    assert not (out / "error.txt").exists()
+    # the hinted command continues it (the case comes from OUTDIR/case.toml)
+    assert main(["run", "--restart", "--out", str(out), "--no-progress"]) == 0
+    assert_same_run(uninterrupted["scaled"], out)

@@ -3,6 +3,9 @@ from __future__ import annotations
 
 import argparse
 import sys
+from pathlib import Path
+
+EXIT_INTERRUPTED = 130  # 128 + SIGINT, as a shell reports Ctrl-C
 
 
 def add_parser(sub):
@@ -25,7 +28,8 @@ def add_parser(sub):
 def _options(p):
     p.add_argument("--out", default=None, help="output folder (default: the case's output.dir)")
     p.add_argument("--force", action="store_true", help="overwrite an output folder that holds a previous run")
-    p.add_argument("--restart", action="store_true", help="continue the run in --out from its latest checkpoint")
+    p.add_argument("--restart", action="store_true",
+                   help="continue the run in --out from its latest checkpoint (without CASE: the case in --out)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
 
 
@@ -33,10 +37,12 @@ def run(args) -> int:
     from ..cliutil import EXIT_RUN_FAILED, UsageError, reparse_case_items, split_case_items
     from ..output import CheckpointError, OutdirInUse, load_restart
     from ..scene import SceneError, load_scene
-    from ..solver import Simulation, SimulationError
+    from ..solver import RunInterrupted, Simulation, SimulationError
     from ..solver.simulation import resolved_toml
 
     case, overrides = split_case_items(reparse_case_items(args, "granhydro run", _options))
+    if args.restart and case is None and args.out is not None and (Path(args.out) / "case.toml").is_file():
+        case = str(Path(args.out) / "case.toml")  # --restart --out DIR: the run's own resolved case
     try:
         scene = load_scene(case, overrides)
     except SceneError as exc:
@@ -55,6 +61,14 @@ def run(args) -> int:
     except SimulationError as exc:
         print(f"granhydro run: error: {exc} (last good state written to {out})", file=sys.stderr)
         return EXIT_RUN_FAILED
+    except RunInterrupted as exc:
+        print(f"granhydro run: interrupted at s = {exc.summary['scaled_time']:.6g}, checkpoint written; "
+              f"continue with: granhydro run --restart --out {out}", file=sys.stderr)
+        return EXIT_INTERRUPTED
+    except KeyboardInterrupt:  # a second Ctrl-C inside a step
+        print(f"granhydro run: interrupted inside a step, no stop checkpoint; a restart (granhydro run --restart "
+              f"--out {out}) continues from the last scheduled checkpoint, if any", file=sys.stderr)
+        return EXIT_INTERRUPTED
     print(
         f"granhydro run: {summary['cells']} cells, {summary['steps']} steps, {summary['wall_time_s']:.2f} s wall, "
         f"{summary['cell_steps_per_s']:.3g} cell-steps/s; stopped on {summary['reason']} at s = {summary['scaled_time']:.4g} "

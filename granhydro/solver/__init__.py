@@ -4,6 +4,6 @@
 ``docs/numerics.md`` for the formulation.
 """
 from .model import Model, StateError
-from .simulation import Simulation, SimulationError, build, carried_components
+from .simulation import RunInterrupted, Simulation, SimulationError, build, carried_components
 
-__all__ = ["build", "Simulation", "SimulationError", "StateError", "Model", "carried_components"]
+__all__ = ["build", "Simulation", "SimulationError", "RunInterrupted", "StateError", "Model", "carried_components"]

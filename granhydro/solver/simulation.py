@@ -3,8 +3,10 @@
 Run-loop order, fixed: (1) step limits from the current state, (2) one SSP Runge-Kutta step
 (every stage validated), (3) clock update (step, time, collisions), (4) stop conditions,
 (5) writers (diagnostics row, VTK snapshot) which only read the state.  On an unphysical state
-the last good state is written (``last_good.npz`` + a VTK snapshot) and :class:`SimulationError`
-is raised.
+the last good state is written (an ``error`` checkpoint + a VTK snapshot, ``error.txt``) and
+:class:`SimulationError` is raised.  Ctrl-C is taken at the end of the step it came in: the
+writers stop with an ``interrupt`` checkpoint of that completed step and :class:`RunInterrupted`
+(a ``KeyboardInterrupt``) is raised; a second Ctrl-C inside a step stops at once without one.
 
 State: ``Q`` (conservative variables, ``(nvar, ncells)``), ``step``, ``time`` (internal clock
 ``t'``), ``collisions``; with the resolved scene this is all a restart needs
@@ -25,6 +27,7 @@ import numpy as np
 
 from ..closures import C_KINETIC_MODEL, n_from_phi, phi_from_n, transport
 from ..hcs import HCS
+from ..interrupt import DeferredInterrupt
 from ..scene import InitialKind, Scene, Variables, scene_to_toml
 from .mesh import periodic_box
 from .model import ORDER, Model, StateError, frame_rate, sspr_stages
@@ -34,6 +37,14 @@ AXES = ("x", "y", "z")
 
 class SimulationError(RuntimeError):
     """A run stopped on an unphysical state; the message gives time, place and value."""
+
+
+class RunInterrupted(KeyboardInterrupt):
+    """Ctrl-C stopped a run at the end of a step; its checkpoint is written (``summary``: as :meth:`Simulation.run`)."""
+
+    def __init__(self, summary: dict):
+        super().__init__(f"interrupted at s = {summary['scaled_time']:.6g} (step {summary['steps']} of this run)")
+        self.summary = summary
 
 
 def carried_components(scene: Scene) -> tuple[int, ...]:
@@ -296,48 +307,64 @@ class Simulation:
             from tqdm import tqdm
 
             bar = tqdm(total=st.scaled_time, unit="s*", bar_format="{l_bar}{bar}| {n:.3g}/{total:.3g} [{elapsed}<{remaining}{postfix}]")
+        in_step = False
         try:
-            while True:
-                if self.time >= t_end * (1 - 1e-14):
-                    reason = "scaled_time"
-                    break
-                if self.collisions >= st.collisions:
-                    reason = "collisions"
-                    break
-                if self.step - steps0 >= st.max_steps:
-                    reason = "max_steps"
-                    break
-                if _time.perf_counter() - wall0 >= st.wall_time:
-                    reason = "wall_time"
-                    break
-                n_max = float(np.max(self.Q[0]))
-                if phi_from_n(n_max) >= st.max_phi:
-                    reason = "max_phi"
-                    break
-                try:
-                    first = self.model.rhs(self.Q)
-                    lim = self.step_limits(cached=self.model.last_check)
-                    dt = min(lim.values())
-                    if self.time + dt > t_end:
-                        dt = t_end - self.time
-                    self.advance(dt, first=first)
-                except (StateError, FloatingPointError) as exc:
-                    msg = f"unphysical state at step {self.step + 1}, scaled time s = {self.scaled_time:.6g} (t = {self.physical_time:.6g}): {exc}"
+            with DeferredInterrupt() as intr:
+                while True:
+                    if intr.pending:
+                        reason = "interrupt"
+                        break
+                    if self.time >= t_end * (1 - 1e-14):
+                        reason = "scaled_time"
+                        break
+                    if self.collisions >= st.collisions:
+                        reason = "collisions"
+                        break
+                    if self.step - steps0 >= st.max_steps:
+                        reason = "max_steps"
+                        break
+                    if _time.perf_counter() - wall0 >= st.wall_time:
+                        reason = "wall_time"
+                        break
+                    n_max = float(np.max(self.Q[0]))
+                    if phi_from_n(n_max) >= st.max_phi:
+                        reason = "max_phi"
+                        break
+                    in_step = True
+                    try:
+                        first = self.model.rhs(self.Q)
+                        lim = self.step_limits(cached=self.model.last_check)
+                        dt = min(lim.values())
+                        if self.time + dt > t_end:
+                            dt = t_end - self.time
+                        self.advance(dt, first=first)
+                    except (StateError, FloatingPointError) as exc:
+                        in_step = False
+                        msg = f"unphysical state at step {self.step + 1}, scaled time s = {self.scaled_time:.6g} (t = {self.physical_time:.6g}): {exc}"
+                        if writer:
+                            writer.failed(msg)
+                        raise SimulationError(msg) from exc
+                    in_step = False
+                    if self.step % self.scene.output.diagnostics_every == 0:
+                        self.history.append(self.diagnostics())
                     if writer:
-                        writer.failed(msg)
-                    raise SimulationError(msg) from exc
-                if self.step % self.scene.output.diagnostics_every == 0:
-                    self.history.append(self.diagnostics())
-                if writer:
-                    writer.after_step()
-                if bar is not None:
-                    bar.n = min(self.scaled_time, st.scaled_time)
-                    bar.set_postfix_str(
-                        f"coll/p={self.collisions:.3g} dt*={dt * (self.nu_ref if self.scaled else float(self.hcs.nu_H(self.time))):.3g} "
-                        f"max_phi={float(phi_from_n(np.max(self.Q[0]))):.3g}",
-                        refresh=False,
-                    )
-                    bar.update(0)
+                        writer.after_step()
+                    if bar is not None:
+                        bar.n = min(self.scaled_time, st.scaled_time)
+                        bar.set_postfix_str(
+                            f"coll/p={self.collisions:.3g} dt*={dt * (self.nu_ref if self.scaled else float(self.hcs.nu_H(self.time))):.3g} "
+                            f"max_phi={float(phi_from_n(np.max(self.Q[0]))):.3g}",
+                            refresh=False,
+                        )
+                        bar.update(0)
+        except KeyboardInterrupt:  # a second Ctrl-C
+            if writer:
+                if in_step:  # inside a step: the state may be torn, keep the last checkpoint (if any)
+                    writer.note("KeyboardInterrupt inside a step: no stop checkpoint; a restart continues from "
+                                "the last scheduled checkpoint")
+                else:
+                    writer.finish(None, reason="interrupt")
+            raise
         finally:
             if bar is not None:
                 bar.close()
@@ -355,7 +382,9 @@ class Simulation:
             "collisions_per_particle": self.collisions,
         }
         if writer:
-            writer.finish(summary)
+            writer.finish(summary, reason="interrupt" if reason == "interrupt" else "end")
+        if reason == "interrupt":
+            raise RunInterrupted(summary)
         return summary
 
     def history_columns(self) -> dict:

@@ -69,5 +69,9 @@ class RunWriter:
         finally:  # the last good state is kept even when error.txt cannot be written
             self.writers.stop(self.clock(), self.sim.snapshot, self.sim.diagnostics, reason="error")
 
+    def note(self, message: str):
+        """A stop without a checkpoint (the state may be torn): say why in error.txt."""
+        atomic_write_text(self.out / "error.txt", message + "\n")
+
     def finish(self, summary, reason="end"):
         self.writers.stop(self.clock(), self.sim.snapshot, self.sim.diagnostics, reason=reason)

@@ -8,7 +8,8 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from ..output import CheckpointWriter, Clock, DiagnosticsWriter, Schedule, VTKSeriesWriter, Writers, prepare_outdir, run_metadata
+from ..output import (CheckpointWriter, Clock, DiagnosticsWriter, Schedule, VTKSeriesWriter, Writers, atomic_write_text,
+                      prepare_outdir, run_metadata)
 
 
 class RunWriter:
@@ -47,9 +48,15 @@ class RunWriter:
         s = self.sim
         return Clock(s.step, s.physical_time, s.scaled_time, s.collisions)
 
-    def start(self):
+    def start(self, restart_meta=None):
+        """Step 0: every writer fires; on a restart the schedules resume from the checkpoint's meta.
+
+        ``restart_meta``: the meta dict of the checkpoint the state was loaded from (it holds the
+        clock before the stop, so output written only because of that stop is dropped and the
+        split run's files equal an uninterrupted run's); without it, the current clock.
+        """
         if self.restart:
-            self.writers.resume(self.clock())
+            self.writers.resume(restart_meta if restart_meta is not None else self.clock())
         else:
             self.writers.update(self.clock(), self.sim.snapshot, self.sim.diagnostics)
 
@@ -57,8 +64,14 @@ class RunWriter:
         self.writers.update(self.clock(), self.sim.snapshot, self.sim.diagnostics)
 
     def failed(self, message: str):
-        (self.out / "error.txt").write_text(message + "\n", encoding="utf-8")
-        self.writers.stop(self.clock(), self.sim.snapshot, self.sim.diagnostics, reason="error")
+        try:
+            atomic_write_text(self.out / "error.txt", message + "\n")
+        finally:  # the last good state is kept even when error.txt cannot be written
+            self.writers.stop(self.clock(), self.sim.snapshot, self.sim.diagnostics, reason="error")
+
+    def note(self, message: str):
+        """A stop without a checkpoint (the state may be torn): say why in error.txt."""
+        atomic_write_text(self.out / "error.txt", message + "\n")
 
     def finish(self, summary, reason="end"):
         self.writers.stop(self.clock(), self.sim.snapshot, self.sim.diagnostics, reason=reason)

@@ -19,26 +19,40 @@ from .stats import (
     collision_frequency_factor,
     cooling_rate_per_collision,
     first_sonine_tail,
+    MIN_SAMPLES,
     mser_truncation,
     sonine_s2,
 )
 
-__all__ = ["MIN_TRANSIENT", "HCSStatistics", "detect_transient", "analyse", "speed_distribution"]
+__all__ = ["MIN_TRANSIENT", "HCSStatistics", "detect_transient", "analyse", "minimum_run", "speed_distribution"]
 
 #: Smallest transient (collisions per particle) the automatic detection accepts.
 MIN_TRANSIENT = 10.0
+
+
+def minimum_run(transient: float | None, spacing: float) -> float:
+    """Shortest run (collisions per particle) whose scaling regime has :data:`dsmc.stats.MIN_SAMPLES` samples.
+
+    ``spacing``: collisions per particle between samples, ``max(sample_every, step)`` (samples are
+    taken at the end of a step).  ``transient`` None (detected) counts as :data:`MIN_TRANSIENT`:
+    the detection never takes more than leaves :data:`MIN_SAMPLES` samples (see :func:`detect_transient`).
+    """
+    t = MIN_TRANSIENT if transient is None else float(transient)
+    return t + MIN_SAMPLES * float(spacing)
 
 
 def detect_transient(C: np.ndarray, a2: np.ndarray, tail: np.ndarray) -> float:
     """Start of the scaling regime in collisions per particle.
 
     The later of the MSER-5 truncation points of the a2 and tail series (at most half
-    the run), and never before :data:`MIN_TRANSIENT` collisions per particle.
+    the run), never before :data:`MIN_TRANSIENT` collisions per particle, and never so late
+    that fewer than :data:`dsmc.stats.MIN_SAMPLES` samples remain (if the run allows that).
     """
     if C.size == 0:
         return MIN_TRANSIENT
     k = max(mser_truncation(a2), mser_truncation(tail))
-    return float(max(MIN_TRANSIENT, C[min(k, C.size - 1)]))
+    k = min(k, C.size - 1 - MIN_SAMPLES)
+    return float(max(MIN_TRANSIENT, C[max(k, 0)]))
 
 
 @dataclass(frozen=True)
@@ -78,8 +92,12 @@ class HCSStatistics:
             "alpha": self.alpha,
             "scaling_regime": {"from_collisions_per_particle": self.transient, "auto": self.transient_auto,
                                "to_collisions_per_particle": self.end},
-            "errors": "Flyvbjerg-Petersen block averaging over the scaling regime (largest level error with >= 16 blocks)",
+            "errors": "Flyvbjerg-Petersen block averaging over the scaling regime (levels with >= 16 blocks; plateau "
+                      "level by B^3 > 2 n (se_B/se_1)^4; *_stderr_plateau false: no plateau, error widened by "
+                      "extrapolating one level with the last ratio)",
             "a2": self.a2.as_dict(),
+            "a2_stderr_plateau": self.a2.plateau,
+            "tail_ratio_3v0_stderr_plateau": self.tail_ratio.plateau,
             "a2_first_sonine": self.a2_sonine,
             "tail_ratio_3v0": self.tail_ratio.as_dict(),
             "tail_ratio_3v0_first_sonine": self.tail_ratio_sonine,
@@ -93,7 +111,8 @@ class HCSStatistics:
 
     def summary_lines(self) -> list[str]:
         def f(e: Estimate, d=5):
-            return f"{e.mean:.{d}f} +- {e.stderr:.{d}f}"
+            flag = "" if e.plateau else " [no plateau: error extrapolated, run longer]"
+            return f"{e.mean:.{d}f} +- {e.stderr:.{d}f}{flag}"
         return [
             f"scaling regime: collisions per particle {self.transient:g} .. {self.end:g} "
             f"({'detected' if self.transient_auto else 'set'}); errors: block averaging",
@@ -120,6 +139,12 @@ def analyse(sim: HomogeneousDSMC, transient: float | None = None) -> HCSStatisti
     """Estimates over the scaling regime (``transient`` in collisions per particle, None = detect)."""
     ser, keep, t, auto = _regime(sim, transient)
     C = ser["collisions_per_particle"]
+    if np.count_nonzero(keep) < MIN_SAMPLES:
+        end = float(C[-1]) if C.size else 0.0
+        raise ValueError(
+            f"the scaling regime from {t:g} to {end:g} collisions per particle holds {np.count_nonzero(keep)} samples; "
+            f"the statistics need at least {MIN_SAMPLES}: run to at least "
+            f"{minimum_run(t, max(sim.config.sample_every, sim.config.step)):g} collisions per particle (or a shorter transient)")
     return HCSStatistics(
         alpha=sim.config.alpha,
         transient=t,

@@ -15,9 +15,9 @@ from granhydro.output import atomic_path, atomic_write_text, run_metadata, write
 
 from .analysis import HCSStatistics, analyse, speed_distribution
 from .hcs import MAXWELL_TAIL, HomogeneousDSMC
-from .stats import block_average
+from .stats import MIN_SAMPLES, block_average
 
-__all__ = ["FILES", "metadata", "timeseries_columns", "write_all", "write_state", "write_plots"]
+__all__ = ["FILES", "metadata", "timeseries_columns", "write_all", "write_partial", "write_state", "write_plots"]
 
 FILES = {
     "timeseries": "hcs_timeseries.csv",
@@ -60,8 +60,9 @@ def timeseries_columns(sim: HomogeneousDSMC, stats: HCSStatistics) -> dict[str, 
     run_se = np.full(C.size, np.nan)
     idx = np.flatnonzero(inside)
     a2 = ser["a2"]
+    start = idx[MIN_SAMPLES - 1:]  # rows with enough samples for a blocked error (NaN before)
     # evaluate the running error on at most ~400 rows (blocking is O(n) per row)
-    rows = idx if idx.size <= 400 else idx[np.unique(np.linspace(0, idx.size - 1, 400).astype(int))]
+    rows = start if start.size <= 400 else start[np.unique(np.linspace(0, start.size - 1, 400).astype(int))]
     for r in rows:
         e = block_average(a2[idx[0] : r + 1])
         run_mean[r], run_se[r] = e.mean, e.stderr
@@ -156,3 +157,21 @@ def write_all(sim: HomogeneousDSMC, out: Path, transient: float | None = None, p
     if plots:
         write_plots(sim, stats, dist, out)
     return stats
+
+
+def write_partial(sim: HomogeneousDSMC, out: Path, transient: float | None = None) -> str:
+    """What an interrupted run can write: everything (no plots) if its regime has enough samples for the
+    statistics, else the last state and the raw time series.  Returns a description of what was written."""
+    out = Path(out)
+    try:
+        write_all(sim, out, transient, plots=False)
+        return "outputs without plots"
+    except ValueError:  # too short for the statistics
+        pass
+    ser = sim.series()
+    cols = {"time": ser["time"], "collisions_per_particle": ser["collisions_per_particle"], "T": np.exp(ser["log_T"]),
+            "a2": ser["a2"], "tail_ratio": ser["tail"] / MAXWELL_TAIL}
+    write_csv(out / FILES["timeseries"], cols, {**metadata(sim), "statistics": "none: interrupted before the "
+                                                "scaling regime held enough samples"})
+    write_state(sim, out / FILES["state"])
+    return f"{FILES['timeseries']} (no statistics yet) and {FILES['state']}"

@@ -3,9 +3,16 @@
 Block averaging follows Flyvbjerg & Petersen (J. Chem. Phys. 91, 461 (1989)):
 the series is halved repeatedly by averaging neighbours; the standard error of
 the mean at each level rises until the blocks are longer than the correlation
-time and then plateaus.  We report the largest standard error among levels
-that keep at least ``MIN_BLOCKS`` blocks (a slightly conservative plateau
-estimate).  Ratios (cooling rate per collision, collision frequency) are
+time and then plateaus.  Only levels that keep at least ``MIN_BLOCKS`` blocks
+are admissible.  The plateau is the first admissible level of block length
+``B`` with ``B^3 > 2 n (se_B / se_1)^4`` (Lee et al., Phys. Rev. E 83, 066706
+(2011); the choice of pyblock): the blocking bias ``~ tau / B`` is then below
+the noise of the level.  Where no admissible level passes (a run too short for
+its correlation time), the error is still rising: the estimate is flagged
+(``Estimate.plateau`` False) and widened by extrapolating one more level with
+the last ratio, ``max_k se_k * se_L / se_(L-1)`` (conservative; on AR(1)
+series it recovers 0.7-1.0 of the exact error where the largest level alone
+gives 0.5-0.9).  Ratios (cooling rate per collision, collision frequency) are
 estimated as ratios of sums, with the error from the per-block ratios.
 """
 from __future__ import annotations
@@ -17,6 +24,7 @@ import numpy as np
 
 __all__ = [
     "MIN_BLOCKS",
+    "MIN_SAMPLES",
     "Estimate",
     "block_average",
     "block_ratio",
@@ -31,6 +39,8 @@ __all__ = [
 
 #: Fewest blocks a blocking level may keep to enter the plateau estimate.
 MIN_BLOCKS = 16
+#: Fewest samples an estimate needs: two admissible blocking levels (the plateau check compares them).
+MIN_SAMPLES = 2 * MIN_BLOCKS
 
 
 @dataclass(frozen=True)
@@ -41,13 +51,15 @@ class Estimate:
     stderr: float
     samples: int
     block_len: int  # samples per block at the level that set the error
+    plateau: bool = True  # False: no plateau reached, the error is an extrapolation (see module docstring)
 
     def sigmas(self, value: float) -> float:
         """Distance of ``value`` from the mean in standard errors."""
         return abs(self.mean - value) / self.stderr if self.stderr > 0 else math.inf
 
     def as_dict(self) -> dict:
-        return {"mean": self.mean, "stderr": self.stderr, "samples": self.samples, "block_len": self.block_len}
+        return {"mean": self.mean, "stderr": self.stderr, "samples": self.samples, "block_len": self.block_len,
+                "plateau": self.plateau}
 
 
 def _levels(x: np.ndarray, min_blocks: int):
@@ -60,22 +72,41 @@ def _levels(x: np.ndarray, min_blocks: int):
         b *= 2
 
 
-def block_average(x, min_blocks: int = MIN_BLOCKS) -> Estimate:
-    """Mean of a correlated series and its Flyvbjerg-Petersen standard error.
+def plateau_error(levels: list[tuple[int, float]], n: int) -> tuple[float, int, bool]:
+    """``(stderr, block_len, plateau)`` from the admissible levels ``[(block_len, se), ...]`` of ``n`` samples.
 
-    Needs at least ``min_blocks`` samples; the error is NaN otherwise.
+    See the module docstring: the first level passing ``B^3 > 2 n (se_B/se_1)^4``, else
+    ``max se * (last ratio)`` flagged as no plateau.
+    """
+    if not levels:
+        return math.nan, 0, False
+    se1 = levels[0][1]
+    for b, se in levels:
+        if se1 > 0 and b**3 > 2.0 * n * (se / se1) ** 4:
+            return se, b, True
+        if se1 == 0.0:  # a constant series: no error to estimate
+            return 0.0, b, True
+    best_b, best = max(levels, key=lambda t: t[1])
+    if len(levels) < 2:
+        return math.nan, best_b, False
+    r = levels[-1][1] / levels[-2][1] if levels[-2][1] > 0 else 1.0
+    return best * max(r, 1.0), levels[-1][0], False
+
+
+def block_average(x, min_blocks: int = MIN_BLOCKS) -> Estimate:
+    """Mean of a correlated series and its Flyvbjerg-Petersen standard error (plateau-checked).
+
+    Raises ValueError with fewer than ``2 * min_blocks`` samples (no plateau check possible).
     """
     x = np.asarray(x, dtype=float)
     n = x.size
-    if n == 0:
-        return Estimate(math.nan, math.nan, 0, 0)
+    if n < 2 * min_blocks:
+        raise ValueError(f"samples = {n} is too few for a blocked standard error: need at least {2 * min_blocks} "
+                         "(run longer or discard a shorter transient)")
     mean = float(x.mean())
-    best, best_b = math.nan, 0
-    for b, xb in _levels(x, min_blocks):
-        se = float(xb.std(ddof=1) / math.sqrt(xb.size))
-        if not (se <= best):  # also replaces the initial NaN
-            best, best_b = se, b
-    return Estimate(mean, best, n, best_b)
+    levels = [(b, float(xb.std(ddof=1) / math.sqrt(xb.size))) for b, xb in _levels(x, min_blocks)]
+    se, b, ok = plateau_error(levels, n)
+    return Estimate(mean, se, n, b, ok)
 
 
 def block_average_columns(x, min_blocks: int = MIN_BLOCKS) -> tuple[np.ndarray, np.ndarray]:

@@ -129,7 +129,7 @@ def test_elastic_conserves_energy_and_momentum():
 
 def test_equal_speeds_relax_to_maxwellian():
     sim = HomogeneousDSMC(HCSConfig(alpha=1.0, particles=20_000, init=Init.EQUAL_SPEEDS, seed=2))
-    sim.run(30.0)
+    sim.run(42.0)
     assert sim.samples[0].a2 == pytest.approx(-0.4, abs=1e-3)  # exact up to the removed mean velocity
     st = analyse(sim, transient=8.0)
     assert abs(st.a2.mean) < NSIG * st.a2.stderr
@@ -244,7 +244,7 @@ def test_config_rejects_bad_input(kw, word):
 
 def test_uniform_directions_give_the_same_gas():
     """The paper's literal selection (uniform contact point, acceptance ~ Theta(g.s) g.s) = kernel form."""
-    _, st = run(0.7, particles=10_000, collisions=40.0, direction=Direction.UNIFORM, seed=5)
+    _, st = run(0.7, particles=10_000, collisions=45.0, direction=Direction.UNIFORM, seed=5)
     assert abs(st.frequency_ratio.mean - st.frequency_ratio_theory) < NSIG * st.frequency_ratio.stderr
     th = cooling_rate_per_collision(0.7, st.a2.mean)
     assert abs(st.cooling_rate.mean - th) < NSIG * st.cooling_rate.stderr
@@ -263,3 +263,52 @@ def test_block_average_error_of_correlated_series():
     exact = math.sqrt((1 / (1 - rho**2)) * (1 + rho) / (1 - rho) / n)
     est = block_average(x)
     assert 0.75 * exact < est.stderr < 1.35 * exact
+
+
+def _ar1(rng, rho, n):
+    """Unit-variance AR(1) series and the exact standard error of its mean."""
+    from scipy.signal import lfilter
+
+    x0 = rng.normal()
+    e = rng.normal(size=n - 1) * math.sqrt(1 - rho * rho)
+    x = np.concatenate([[x0], lfilter([1.0], [1.0, -rho], e, zi=[rho * x0])[0]])
+    var = ((1 + rho) / (1 - rho) - 2 * rho * (1 - rho**n) / (n * (1 - rho) ** 2)) / n
+    return x, math.sqrt(var)
+
+
+def test_block_average_plateau_on_ar1_series():
+    """AR(1), rho = 0.9 (integrated correlation time 9.5 samples): long series (2^18) reach the plateau and
+    the error is within 15 % of the exact one in each of 10 seeds (the error of the error at the plateau
+    level, 256 blocks, is ~4.4 %), 5 % on average; short ones (200 samples, the largest admissible block
+    8 samples) are flagged and widened above the largest level's error."""
+    rng = np.random.default_rng(12)
+    long = []
+    for _ in range(10):
+        x, exact = _ar1(rng, 0.9, 2**18)
+        est = block_average(x)
+        assert est.plateau and abs(est.stderr / exact - 1) < 0.15, (est, exact)
+        long.append(est.stderr / exact)
+    assert abs(np.mean(long) - 1) < 0.05, long
+    ratios = []
+    for _ in range(50):
+        x, exact = _ar1(rng, 0.9, 200)
+        est = block_average(x)
+        raw = max(np.std(x.reshape(-1, b).mean(axis=1), ddof=1) / math.sqrt(200 // b) for b in (1, 2, 4, 8))
+        assert not est.plateau and est.stderr >= raw
+        ratios.append(est.stderr / exact)
+    # the widening helps but a too-short run stays an underestimate: hence the flag
+    assert 0.5 < np.mean(ratios) < 1.0
+
+
+def test_block_average_refuses_too_few_samples():
+    with pytest.raises(ValueError, match=r"samples = 31 .* at least 32"):
+        block_average(np.zeros(31))
+
+
+def test_analyse_refuses_a_run_too_short_for_statistics():
+    sim = HomogeneousDSMC(HCSConfig(alpha=0.5, particles=1000, seed=1))
+    sim.run(8.0)
+    with pytest.raises(ValueError, match=r"holds \d+ samples; the statistics need at least 32: run to at least 42"):
+        analyse(sim)
+    with pytest.raises(ValueError, match=r"run to at least 32.5"):
+        analyse(sim, transient=0.5)

@@ -39,8 +39,8 @@ def test_hcs_largest_step_has_no_step_bias():
     """step = 2 collisions per particle per step (the paper's omega >> 1 at g_max): the acceptance stays
     |g|/g_max <= 1 (0 majorant violations, reported) and the cooling rate per collision and a2 agree with
     step = 0.1 within 4 standard errors of the difference (spread over 4 seeds each)."""
-    big = _hcs_rates(0.9, 2000, 2.0, range(4), C_end=30.0)
-    ref = _hcs_rates(0.9, 2000, 0.1, range(10, 14), C_end=30.0)
+    big = _hcs_rates(0.9, 2000, 2.0, range(4), C_end=80.0)  # samples ~ every 2: 32 after the transient
+    ref = _hcs_rates(0.9, 2000, 0.1, range(10, 14), C_end=80.0)
     assert big[:, 2].sum() == 0 and ref[:, 2].sum() == 0
     for q in (0, 1):
         se = math.hypot(big[:, q].std(ddof=1), ref[:, q].std(ddof=1)) / 2.0
@@ -143,13 +143,13 @@ def test_dsmc_run_too_few_particles_per_collision_cell_refused(tmp_path, capsys)
 # --- collapse-prone states -----------------------------------------------------------------------------
 @pytest.mark.parametrize("alpha", [0.05, 0.2])
 def test_hcs_strongly_inelastic_dense_is_sound(alpha):
-    """alpha 0.05 / 0.2 at phi = 0.4 (T falls by e^-10 in 30 collisions per particle; rescaled internally):
+    """alpha 0.05 / 0.2 at phi = 0.4 (T falls by e^-15 in 45 collisions per particle; rescaled internally):
     finite, T > 0, total momentum zero to round-off (1e-12 of sum |v|), a2 finite and within the kurtosis
     bound a2 > -2/5, between 0.5 and 1.1 times the first-Sonine value (which overestimates a2 at strong
     inelasticity), and the cooling rate per collision within 3 % of the first-Sonine theory with the
     measured a2."""
     sim = HomogeneousDSMC(HCSConfig(alpha=alpha, phi=0.4, particles=2000, step=0.5, seed=3))
-    sim.run(30.0)
+    sim.run(45.0)
     st = analyse(sim, 10.0)
     v = sim.state.v
     ser = sim.series()

@@ -111,7 +111,7 @@ def test_cli_kernel_numba_missing_is_usage_error(monkeypatch, tmp_path, capsys):
 @pytest.mark.parametrize("kernel", ["numpy", pytest.param("numba", marks=needs_numba)])
 def test_cli_records_kernel(kernel, tmp_path):
     out = tmp_path / kernel
-    rc = main(["hcs", "--alpha", "0.7", "--particles", "2000", "--collisions-per-particle", "12", "--seed", "2",
+    rc = main(["hcs", "--alpha", "0.7", "--particles", "2000", "--collisions-per-particle", "34", "--transient", "1", "--seed", "2",
                "--kernel", kernel, "--out", str(out), "--no-progress", "--no-plots"])
     assert rc == 0
     _, meta = read_csv(out / "hcs_timeseries.csv")

@@ -6,7 +6,7 @@ import pytest
 
 from dsmc.cli import main
 
-ARGS = ["hcs", "--alpha", "0.7", "--particles", "2000", "--collisions-per-particle", "30",
+ARGS = ["hcs", "--alpha", "0.7", "--particles", "2000", "--collisions-per-particle", "42",
         "--transient", "10", "--no-plots", "--no-progress"]
 KEYS = ("a2", "tail_ratio_3v0", "cooling_rate_per_collision", "collision_frequency_ratio")
 

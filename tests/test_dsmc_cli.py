@@ -12,7 +12,7 @@ from granhydro.output import read_csv
 
 def test_hcs_command_writes_series_distribution_plots(tmp_path, capsys):
     out = tmp_path / "run"
-    rc = main(["hcs", "--alpha", "0.7", "--particles", "5000", "--collisions-per-particle", "40", "--seed", "3",
+    rc = main(["hcs", "--alpha", "0.7", "--particles", "5000", "--collisions-per-particle", "45", "--seed", "3",
                "--out", str(out), "--no-progress"])
     assert rc == 0
     for name in ("hcs_timeseries.csv", "hcs_distribution.csv", "hcs_summary.json", "hcs_temperature.png",
@@ -39,7 +39,10 @@ def test_hcs_command_writes_series_distribution_plots(tmp_path, capsys):
     "args,word",
     [(["--alpha", "1.5"], "alpha"), (["--alpha", "0.5", "--phi", "0.7"], "phi"),
      (["--alpha", "0.5", "--particles", "5"], "particles"), (["--alpha", "0.5", "--step", "-1"], "step"),
-     (["--alpha", "0.5", "--collisions-per-particle", "10", "--transient", "20"], "transient")],
+     (["--alpha", "0.5", "--collisions-per-particle", "10", "--transient", "20"], "transient"),
+     (["--alpha", "0.5", "--particles", "1000", "--collisions-per-particle", "8"], "collisions-per-particle = 8.0 is too short: need >= 42"),
+     (["--alpha", "0.5", "--particles", "1000", "--collisions-per-particle", "1", "--transient", "0.5"],
+      "collisions-per-particle = 1.0 is too short: need >= 32.5 = transient 0.5")],
 )
 def test_hcs_command_bad_input(tmp_path, capsys, args, word):
     out = tmp_path / "bad"
@@ -48,3 +51,29 @@ def test_hcs_command_bad_input(tmp_path, capsys, args, word):
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and word in err[0]
     assert not out.exists()
+
+
+def test_hcs_out_under_a_file_is_refused_before_work(tmp_path, capsys):
+    f = tmp_path / "file"
+    f.write_text("x")
+    rc = main(["hcs", "--alpha", "0.5", "--particles", "1000", "--collisions-per-particle", "50", "--out", str(f / "x"),
+               "--no-progress"])
+    assert rc == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "cannot be created" in err[0] and str(f / "x") in err[0]
+
+
+def test_hcs_refuses_an_earlier_run_unless_force(tmp_path, capsys):
+    out = tmp_path / "run"
+    args = ["hcs", "--alpha", "0.5", "--particles", "1000", "--collisions-per-particle", "42", "--out", str(out),
+            "--no-progress", "--no-plots"]
+    assert main(args) == 0
+    (out / "notes.txt").write_text("mine")
+    before = (out / "hcs_summary.json").read_text()
+    capsys.readouterr()
+    assert main(args + ["--seed", "1"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "already holds a dsmc hcs run" in err[0] and "--force" in err[0]
+    assert (out / "hcs_summary.json").read_text() == before
+    assert main(args + ["--seed", "1", "--force"]) == 0
+    assert (out / "hcs_summary.json").read_text() != before and (out / "notes.txt").read_text() == "mine"

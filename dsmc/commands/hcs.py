@@ -28,6 +28,7 @@ def add_parser(sub) -> None:
                    "rounds, the reference); same results; default auto = numba if importable")
     p.add_argument("--seed", type=int, default=0, help="seed of numpy's Generator (PCG64), default 0")
     p.add_argument("--out", type=Path, default=Path("dsmc_hcs"), help="output folder, default ./dsmc_hcs")
+    p.add_argument("--force", action="store_true", help="overwrite the outputs of an earlier dsmc hcs run in --out")
     p.add_argument("--no-plots", action="store_true", help="skip the PNG plots")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     from granhydro.sweep.replicas import add_distributed_options
@@ -41,8 +42,10 @@ def run(args: argparse.Namespace) -> int:
 
     from tqdm import tqdm
 
+    from ..analysis import MIN_TRANSIENT, minimum_run
     from ..hcs import DEFAULT_STEP, HCSConfig, HomogeneousDSMC
-    from ..output import FILES, write_all
+    from ..output import FILES, write_all, write_partial
+    from ..stats import MIN_SAMPLES
 
     cfg = HCSConfig(alpha=args.alpha, phi=args.phi, closure=args.closure, particles=args.particles,
                     step=DEFAULT_STEP if args.step is None else args.step, seed=args.seed, init=args.init,
@@ -52,8 +55,14 @@ def run(args: argparse.Namespace) -> int:
     if args.transient is not None and not (0.0 <= args.transient < args.collisions):
         raise ValueError(f"transient = {args.transient!r} is outside the valid range "
                          f"0 <= transient < collisions-per-particle = {args.collisions!r}")
-    if args.out.exists() and not args.out.is_dir():
-        raise ValueError(f"out = '{args.out}' exists and is not a folder")
+    spacing = max(cfg.sample_every, cfg.step)  # a sample closes a step
+    need = minimum_run(args.transient, spacing)
+    if args.collisions < need:
+        what = (f"transient {args.transient:g}" if args.transient is not None
+                else f"the smallest detected transient {MIN_TRANSIENT:g}")
+        raise ValueError(f"collisions-per-particle = {args.collisions!r} is too short: need >= {need:g} = {what} + "
+                         f"{MIN_SAMPLES} samples x {spacing:g} collisions per particle for the statistics")
+    prepare_outdir(args.out, force=args.force)
 
     if getattr(args, "replicas", 1) > 1:
         return run_ensemble(args, cfg)
@@ -75,6 +84,12 @@ def run(args: argparse.Namespace) -> int:
     t0 = time.perf_counter()
     try:
         sim.run(args.collisions, progress=progress)
+    except KeyboardInterrupt:
+        bar.close()
+        what = write_partial(sim, args.out, args.transient)
+        print(f"interrupted at {sim.state.collisions_per_particle:.1f} collisions per particle; "
+              f"{what} in {args.out}/", flush=True)
+        return 130
     finally:
         bar.close()
     wall = time.perf_counter() - t0
@@ -104,6 +119,41 @@ def one_replica(cfg, collisions: float, transient, out: str, plots: bool) -> dic
                        for k in ENSEMBLE_KEYS}}
 
 
+#: What a ``dsmc hcs`` run writes into its output folder (besides ``replica_SEED/`` folders).
+RUN_FILES = ("hcs_timeseries.csv", "hcs_distribution.csv", "hcs_summary.json", "hcs_temperature.png",
+             "hcs_distribution.png", "hcs_state.npz", "replicas.csv", "ensemble.json")
+
+
+def _run_outputs(out: Path) -> list[Path]:
+    found = [out / f for f in RUN_FILES if (out / f).exists()]
+    for d in sorted(out.glob("replica_*")):
+        if d.is_dir() and d.name[len("replica_"):].isdigit() and any((d / f).exists() for f in RUN_FILES):
+            found.append(d)
+    return found
+
+
+def prepare_outdir(out: Path, force: bool) -> None:
+    """Create ``out`` now (before any work); refuse one holding another run unless ``force`` (then remove its outputs).
+
+    The rule of :func:`granhydro.output.prepare_outdir` for the files ``dsmc hcs`` writes; ValueError (exit 2).
+    """
+    import shutil
+
+    out = Path(out)
+    if out.exists() and not out.is_dir():
+        raise ValueError(f"out = '{out}' exists and is not a folder")
+    if out.is_dir():
+        found = _run_outputs(out)
+        if found and not force:
+            raise ValueError(f"out = '{out}' already holds a dsmc hcs run ({found[0].name}); use --force to overwrite it")
+        for f in found:
+            shutil.rmtree(f) if f.is_dir() else f.unlink()
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as e:
+        raise ValueError(f"out = '{out}' cannot be created as a folder ({e.strerror or e})") from None
+
+
 def run_ensemble(args: argparse.Namespace, cfg) -> int:
     """``--replicas R``: replicas with seeds SEED..SEED+R-1, each in OUT/replica_SEED, combined."""
     import dataclasses
@@ -116,11 +166,15 @@ def run_ensemble(args: argparse.Namespace, cfg) -> int:
     seeds = replica_seeds(args.seed, args.replicas)
     out = Path(args.out)
     tasks = [dataclasses.replace(cfg, seed=s) for s in seeds]
-    with client_from_args(args, tasks=len(seeds)) as client:
-        results = run_replicas(
-            functools.partial(_replica_task, tasks=dict(zip(seeds, tasks)), collisions=args.collisions,
-                              transient=args.transient, out=str(out), plots=not args.no_plots),
-            seeds, client, progress=not args.no_progress)
+    try:
+        with client_from_args(args, tasks=len(seeds)) as client:
+            results = run_replicas(
+                functools.partial(_replica_task, tasks=dict(zip(seeds, tasks)), collisions=args.collisions,
+                                  transient=args.transient, out=str(out), plots=not args.no_plots),
+                seeds, client, progress=not args.no_progress)
+    except KeyboardInterrupt:
+        print(f"interrupted; the replicas that finished are in {out}/replica_SEED/ (no ensemble written)", flush=True)
+        return 130
     ens = combine_replicas([{k: r[k]["mean"] for k in ENSEMBLE_KEYS} for r in results])
     cols = {"seed": [r["seed"] for r in results]}
     for k in ENSEMBLE_KEYS:

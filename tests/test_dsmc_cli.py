@@ -77,3 +77,30 @@ def test_hcs_refuses_an_earlier_run_unless_force(tmp_path, capsys):
     assert (out / "hcs_summary.json").read_text() == before
     assert main(args + ["--seed", "1", "--force"]) == 0
     assert (out / "hcs_summary.json").read_text() != before and (out / "notes.txt").read_text() == "mine"
+
+
+def test_hcs_ctrl_c_writes_what_it_has_and_exits_130(tmp_path):
+    """A real SIGINT to a `dsmc hcs` subprocess long before the 60 s periodic write."""
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    out = tmp_path / "run"
+    code = ("import sys; from dsmc.cli import main; sys.exit(main(['hcs', '--alpha', '0.7', '--particles', '2000', "
+            f"'--collisions-per-particle', '1e6', '--out', {str(out)!r}, '--no-progress']))")
+    proc = subprocess.Popen([sys.executable, "-c", code], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    t0 = time.monotonic()
+    while not out.is_dir() and time.monotonic() - t0 < 60:  # the folder is claimed before the run starts
+        time.sleep(0.1)
+    time.sleep(3.0)  # well past 42 collisions per particle at N = 2000
+    proc.send_signal(signal.SIGINT)
+    stdout, stderr = proc.communicate(timeout=60)
+    assert proc.returncode == 130, (stdout, stderr)
+    assert "Traceback" not in stderr and "KeyboardInterrupt" not in stderr
+    lines = stdout.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("interrupted at ")
+    summ = json.loads((out / "hcs_summary.json").read_text())
+    assert summ["statistics"]["scaling_regime"]["to_collisions_per_particle"] > 42
+    assert (out / "hcs_state.npz").stat().st_size > 0 and not (out / "hcs_temperature.png").exists()
+    assert not list(out.glob("*.tmp*")) and not list(out.glob(".*"))

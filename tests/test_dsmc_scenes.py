@@ -74,10 +74,16 @@ def test_elastic_equilibrium_pressure_and_collision_frequency(phi):
     per_block = []
     for b in range(B):
         f = CellSampler._fields(sim.sampler.sums[b], int(sim.sampler.steps[b]), sim.n_mean, sim.w_out)
-        per_block.append([f["p_star"].mean(), f["P_collisional_diag"].mean()])
+        per_block.append([f["p_star"].mean(), f["P_collisional_diag"].mean(),
+                          *f["P_collisional_off"].mean(axis=1), *f["q_collisional"].mean(axis=1)])
     per_block = np.array(per_block)
-    p_mean, pc_mean = per_block.mean(axis=0)
-    p_err, pc_err = per_block.std(axis=0, ddof=1) / math.sqrt(B)
+    p_mean, pc_mean = per_block[:, :2].mean(axis=0)
+    p_err, pc_err = per_block[:, :2].std(axis=0, ddof=1) / math.sqrt(B)
+    # equilibrium is isotropic and at rest: off-diagonal collisional stress (xy xz yz) and collisional
+    # heat flux (x y z) vanish, box means per component within 4 standard errors over the blocks
+    odd = per_block[:, 2:]
+    odd_mean, odd_err = odd.mean(axis=0), odd.std(axis=0, ddof=1) / math.sqrt(B)
+    assert np.all(odd_err > 0) and np.all(np.abs(odd_mean) < 4 * odd_err), (odd_mean, odd_err)
     T = 1.0  # elastic: the energy is conserved exactly, T = T0 = 1 (p* is p / (n T))
     assert abs(p_mean - (1 + 4 * phi * chi) * T) < 4 * p_err, (p_mean, p_err, 1 + 4 * phi * chi)
     assert abs(pc_mean - 4 * phi * chi * T) < 4 * pc_err

@@ -312,3 +312,13 @@ def test_analyse_refuses_a_run_too_short_for_statistics():
         analyse(sim)
     with pytest.raises(ValueError, match=r"run to at least 32.5"):
         analyse(sim, transient=0.5)
+
+
+@pytest.mark.validate
+def test_paper_tail_population_alpha_07():
+    """Brey, Dufty & Santos (1997), section 4: at alpha = 0.7 the population with v >= 3 v0 is about 16 %
+    above the Maxwellian.  N = 1e5, 120 collisions per particle, statistics from 20 on; the error must be
+    small enough (< 0.03) for the 4 sigma check to bite."""
+    _, st = run(0.7, particles=100_000, collisions=120.0, transient=20.0, seed=1005)
+    assert st.tail_ratio.stderr < 0.03
+    assert abs(st.tail_ratio.mean - 1.16) < NSIG * st.tail_ratio.stderr, st.tail_ratio

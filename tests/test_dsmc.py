@@ -168,7 +168,7 @@ A2_ALPHAS = [0.3, 0.4, 0.5, 0.6, 0.7, 0.8, 0.9]
 
 @pytest.fixture(scope="module")
 def a2_table():
-    return {a: run(a, particles=20_000, collisions=50.0, seed=31)[1] for a in A2_ALPHAS}
+    return {a: run(a, particles=10_000, collisions=150.0, seed=31)[1] for a in A2_ALPHAS}
 
 
 @pytest.mark.parametrize("alpha", A2_ALPHAS)

@@ -214,13 +214,35 @@ def test_coarse_cluster_central_stops_cleanly_muscl_goes_further():
     _sound(muscl, m0)
 
 
+def _long_1d(alpha, length, unit, cells=24):
+    return build(load_scene("heat_mode_1d.toml", [f"material.alpha={alpha}", "initial.kind=noise", f"domain.length_unit={unit}",
+                                                  f"domain.length={length}", f"domain.cells={cells}", 'initial.fields=["u", "rho", "theta"]',
+                                                  "stop.collisions=1e4", "stop.scaled_time=1e5", "output.diagnostics_every=1000"]))
+
+
 @pytest.mark.slow
-@pytest.mark.parametrize("alpha", ALPHAS)
+@pytest.mark.parametrize("alpha", [0.99, 1.0])
 def test_long_1d_noise_to_ten_thousand_collisions(alpha):
-    sim = build(load_scene("heat_mode_1d.toml", [f"material.alpha={alpha}", "initial.kind=noise", "domain.length_unit=l",
-                                                 "domain.length=30", "domain.cells=24", 'initial.fields=["u", "rho", "theta"]',
-                                                 "stop.collisions=1e4", "stop.scaled_time=1e5", "output.diagnostics_every=1000"]))
+    """A linearly stable box (half the shear critical length; 30 l if elastic): 1e4 collisions per
+    particle in scaled variables, the state stays sound and relaxes to the HCS.  (At alpha = 0.5 a
+    stable box is only ~7 sigma wide and the diffusion limit makes 1e4 collisions too slow here.)"""
+    sim = _long_1d(alpha, 0.5, "L_perp", cells=4) if alpha < 1 else _long_1d(alpha, 30, "l")
+    assert sim.scene.linear().box(sim.box.lengths[0])["stable"]
     m0 = sim.diagnostics()["mass"]
+    e0 = sim.diagnostics()["flow_kinetic_energy"]
     sim.run(progress=False)
     assert sim.collisions >= 1e4 * (1 - 1e-3)
     _sound(sim, m0)
+    assert sim.diagnostics()["flow_kinetic_energy"] < 1e-6 * e0  # the HCS is the attractor
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("alpha", [0.05, 0.2])
+def test_long_1d_strong_dissipation_has_no_stable_box_and_stops_cleanly(alpha):
+    """At alpha <= 0.2 the Navier-Stokes operator is unstable at every k (LinearHCS.large_k_rate > 0):
+    no box is stable, the noise collapses, and the solver must stop with the clean state error."""
+    sim = _long_1d(alpha, 30, "l")
+    assert sim.scene.linear().large_k_rate > 0
+    with pytest.raises(SimulationError, match=r"unphysical state at step \d+.*(T|phi) = "):
+        sim.run(progress=False)
+    assert sim.collisions < 1e4

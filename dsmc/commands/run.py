@@ -26,15 +26,13 @@ def add_parser(sub):
     return p
 
 
-def _options(p, run_only: bool = True):
-    """The options of ``dsmc run``; ``run_only=False``: those ``granhydro compare`` shares (no restart, no Dask)."""
+def _options(p):
+    """The options of ``dsmc run``."""
     p.add_argument("--particles", type=int, default=None, help="simulated particles per replica (overrides dsmc.particles)")
     p.add_argument("--replicas", type=int, default=None, help="independent replicas (overrides dsmc.replicas)")
     p.add_argument("--out", default=None, help="output folder (default: the case's output.dir + '-dsmc')")
     p.add_argument("--force", action="store_true", help="overwrite an output folder that holds a previous run")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
-    if not run_only:
-        return
     p.add_argument("--restart", default=None, metavar="OUTDIR",
                    help="continue the run in OUTDIR from its latest checkpoint(s); the case is OUTDIR/case.toml "
                    "(a case file or overrides given as well must resolve to the same case)")
@@ -43,14 +41,18 @@ def _options(p, run_only: bool = True):
     add_distributed_options(p, replicas=False)
 
 
-def parse_items(args, prog: str):
-    """(case, overrides) from the intermixed remainder; options after the case file are honoured."""
+def parse_items(args, prog: str, add_options=None):
+    """(case, overrides) from the intermixed remainder; options after the case file are honoured.
+
+    ``add_options``: the command's own option builder (the one its parser was built with);
+    default: those of ``dsmc run``.
+    """
     from pathlib import Path
 
     from granhydro.cliutil import UsageError, reparse_case_items, split_case_items
 
-    run_only = hasattr(args, "restart")  # dsmc run (granhydro compare shares the rest)
-    items = reparse_case_items(args, prog, lambda p: _options(p, run_only))
+    run_only = hasattr(args, "restart")  # dsmc run; granhydro compare has no --restart
+    items = reparse_case_items(args, prog, add_options or _options)
     if not run_only:
         args.restart = None
     elif args.scheduler is not None and args.workers is not None:

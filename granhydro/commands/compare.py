@@ -56,7 +56,7 @@ def run(args) -> int:
     from ..scene import SceneError, load_scene
     from ..solver import Simulation, SimulationError
 
-    case, overrides = parse_items(args, "granhydro compare")
+    case, overrides = parse_items(args, "granhydro compare", _options)
     try:
         scene = load_scene(case, overrides)
         scene.dsmc

@@ -31,9 +31,10 @@ Two implementations of the step (``[dsmc] kernel``, same physics, statistically 
 
 * ``numba`` (default when importable, :mod:`dsmc.kernels`): streaming and a counting sort by
   collision cell in one pass (particles stay sorted by cell); smoothed densities ``n_bar``
-  (:class:`dsmc.spatial.CellDensity`) and the phi check; per-cell majorants (the maxima of
-  ``chi``, ``n_cell`` and the speed within ``sigma`` of each cell); candidates drawn, thinned,
-  accepted and collided cell by cell in the compiled loop, the collisional transfer summed there.
+  (:class:`dsmc.spatial.CellDensity`) and the phi check; per-cell majorants (ntc: the cell's
+  speed maximum; enskog: velocity-aware bounds over the output cells within ``sigma``,
+  :func:`dsmc.kernels.enskog_stage`); candidates drawn, thinned, accepted and collided cell by
+  cell in the compiled loop, the collisional transfer summed there.
 * ``numpy`` (the readable reference): streaming, argsort by cell, one global majorant
   ``g_max = 2 max|v|``, ``(chi n)_max``, a Poisson number of i.i.d. candidates over the box
   (:func:`dsmc.spatial.enskog_candidates` / :func:`dsmc.spatial.ntc_candidates`), processed in
@@ -440,21 +441,18 @@ class SceneDSMC:
         elif not enskog:  # ntc within cells, threaded over chunks of cells
             res = K.ntc_cells_stage(seed, v, start, count, chi_c, self.w_coll, dt, self.alpha)
             omax_step = res[5]
-        else:  # enskog, contact-point partners
-            vmax_c = np.empty(g.ncells)
-            K.cell_vmax(v, start, count, vmax_c)
+        else:  # enskog, contact-point partners; velocity-aware bounds per output-cell neighbourhood (in the stage)
             og = self.out_grid
-            vmax_nb = K.neighbourhood_max(vmax_c, self.parent, og.shape, og.dx)[self.parent]
-            chi_nb = K.neighbourhood_max(chi_c, self.parent, og.shape, og.dx)[self.parent]
-            n_nb = K.neighbourhood_max(n_cell, self.parent, og.shape, og.dx)[self.parent]
-            gb = vmax_c + vmax_nb
-            bound = np.ascontiguousarray(chi_nb * n_nb * gb)
-            args = (v, self.x, start, count, self._inv_dx, self._shape, chi_c, self.w_coll, bound,
-                    np.ascontiguousarray(chi_nb), vmax_c, dt, self.alpha, self.parent, rows, True)
+            x, start_, count_, inv_dx, shape, chi_, parent = (self.x, start, count, self._inv_dx, self._shape, chi_c,
+                                                              self.parent)
             if self.walls is not None:  # ghost cells beyond the walls: no partner across a wall
-                args = self.walls.enskog_args(*args)
-            res = K.enskog_stage_threaded(seed, *args, self.subcells)
-            omax_step = 4.0 * math.pi * float(np.max(bound)) * dt
+                nil = np.zeros(g.ncells)
+                (_, x, start_, count_, inv_dx, shape, chi_, _, _, _, _, _, _, parent, _, _) = self.walls.enskog_args(
+                    v, x, start, count, inv_dx, shape, chi_c, self.w_coll, nil, nil, nil, dt, self.alpha, parent,
+                    rows, True)
+            res = K.enskog_stage(seed, v, x, start_, count_, inv_dx, shape, chi_, self.w_coll, dt, self.alpha, parent,
+                                 rows, True, og.shape, og.dx, self.subcells)
+            omax_step = res[5]
         cand, acc, viol, energy, vmax2, _ = res
         st = RoundStats(candidates=int(cand), accepted=int(acc), energy_lost=float(energy), violations=int(viol),
                         rounds=1, max_speed2=float(vmax2))

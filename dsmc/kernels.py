@@ -45,6 +45,9 @@ as the single-stream references of the tests; the numpy path, dsmc.collisions, i
 * :func:`ntc_cells_stage`: within-cell NTC threaded over chunks of cells (cell maxima taken inside).
 * :func:`enskog_stage_threaded`: contact-point partners, cells cut into strips along the slowest axis
   at least ``2 ceil(sigma/dx) + subcells + 1`` rows high, two colours run one after the other.
+* :func:`enskog_stage` (what the engine calls): the same law with velocity-aware bounds over the output
+  cells within sigma and the partner cell summed exactly (~10 candidates per collision instead of ~40 at
+  2.4 particles per cell; block comment above it); strips ``(4 ceil(sigma/dx_out) + 2) subcells + 1`` rows.
 * :func:`stream_and_sort_threaded`: the counting sort over particle chunks, bitwise the serial one.
 
 Below ``THREAD_MIN_PARTICLES`` particles they run on one thread.  Results do not depend on the number
@@ -61,7 +64,7 @@ from numba import njit, prange
 
 __all__ = ["stream_and_sort", "cell_vmax", "neighbourhood_max", "ntc_stage", "seed_state", "warm_up",
            "homogeneous_stage", "ntc_cells_stage", "stream_and_sort_threaded", "enskog_stage_threaded",
-           "unit_states", "THREAD_MIN_PARTICLES", "set_threads", "HOMOGENEOUS_GROUP"]
+           "unit_states", "THREAD_MIN_PARTICLES", "set_threads", "HOMOGENEOUS_GROUP", "enskog_stage"]
 
 #: particles per group of the homogeneous scene's threaded stage (3 x 8 x 32768 B = 768 KiB: in L2)
 HOMOGENEOUS_GROUP = 32768
@@ -909,6 +912,457 @@ def enskog_stage_threaded(base, v, x, start, count, inv_dx, shape, chi_cell, w_c
     return (int(tot[0]), int(tot[1]), int(tot[2]), float(tot[3]), float(stats[:, 4].max()), omax)
 
 
+
+
+# --- the Enskog stage with velocity-aware bounds per output-cell neighbourhood (what the engine calls) ---
+# enskog_stage_threaded bounds the rate density of a candidate (i, w) by (chi)_nb (n_cell)_nb (vmax_c +
+# (vmax)_nb), loose by ~40 candidates per collision at 2.4 particles per cell (the maximum count and the
+# maximum speed of the neighbourhood, and Theta(-g.w)|g.w| against its largest value).  enskog_stage
+# draws each candidate (i, w) from a density that is itself a true bound of the exact Enskog rate density
+# (1/2) chi_m w_coll sum_{j in cp, j != i} ((v_j - v_i).w)_+ at that (i, w):
+#
+#   sum_{j in cp, j != i} ((v_j - v_i).w)_+ <= sum_k |w_k| M_k + nb (-v_i.w)_+ ,   chi_m <= chib,
+#
+# with Q_k(c') = max(sum_{j in c'} (v_jk)_+, sum_{j in c'} (-v_jk)_+) per collision cell and M_k, nb, chib
+# the maxima of Q_k, of the count and of chi over the collision cells of the output cells within
+# ceil(sigma / dx_out) of the particle's output cell (as neighbourhood_max).  Integrated over w the bound
+# is 2 pi w_coll chib (sum_k M_k / 2 + nb |v_i| / 4) per particle: the partner term is drawn as i uniform,
+# k ~ M_k, w ~ |w_k|; the particle term as i ~ |v_i|, w ~ (-v_i^.w)_+ (both with s = (a + w')/|a + w'|,
+# w' uniform on the sphere).  A candidate is accepted with chi_m sum_j ((v_j - v_i).w)_+ / (chib bw(i, w))
+# and its partner j drawn in proportion to its term: the partner cell's sum is exact (no count or speed
+# maximum in the acceptance).  During the step the M_k are raised in place (over the neighbourhood of a
+# cell's output cell) when a collision raises a cell's Q_k above them, the speed sums P(c) are kept
+# current, and candidate times are drawn one by one at the current bound (memoryless): the bound holds at
+# every candidate by construction; `violations` counts any candidate above it (round-off only).
+
+
+@njit(cache=True, nogil=True, parallel=True)
+def _enskog_cell_sums(v, start, count, sp, P, Q):
+    """Per particle its speed ``sp``; per collision cell the speed sum ``P`` and ``Q[k]`` (see the block comment)."""
+    v0 = v[0]
+    v1 = v[1]
+    v2 = v[2]
+    for c in prange(count.shape[0]):
+        s = start[c]
+        Ps = 0.0
+        a0 = 0.0
+        b0 = 0.0
+        a1 = 0.0
+        b1 = 0.0
+        a2 = 0.0
+        b2 = 0.0
+        for p in range(s, s + count[c]):
+            x0 = v0[p]
+            x1 = v1[p]
+            x2 = v2[p]
+            e = math.sqrt(x0 * x0 + x1 * x1 + x2 * x2)
+            sp[p] = e
+            Ps += e
+            a0 += max(x0, 0.0)
+            b0 += max(-x0, 0.0)
+            a1 += max(x1, 0.0)
+            b1 += max(-x1, 0.0)
+            a2 += max(x2, 0.0)
+            b2 += max(-x2, 0.0)
+        P[c] = Ps
+        Q[0, c] = max(a0, b0)
+        Q[1, c] = max(a1, b1)
+        Q[2, c] = max(a2, b2)
+
+
+@njit(inline="always")
+def _wrap_index(k, n):
+    """``k`` in ``[-n, 2n)`` wrapped into ``[0, n)``."""
+    if k < 0:
+        return k + n
+    if k >= n:
+        return k - n
+    return k
+
+
+@njit(inline="always")
+def _axis_span(r, n):
+    """Offsets ``(lo, hi)`` of a periodic neighbourhood of half-width ``r`` on an axis of ``n`` cells (the whole
+    axis once when it is wider)."""
+    if 2 * r + 1 >= n:
+        return 0, n - 1
+    return -r, r
+
+
+@njit(cache=True, nogil=True)
+def _out_neighbourhood(src, dst, oshape, Ro, use_min):
+    """``dst[:, o]`` = max (``use_min``: min) of ``src[:, o']`` over the output cells ``o'`` within ``Ro[a]`` cells
+    of ``o`` along each axis (periodic); ``src``/``dst`` of shape ``(m, n_out)``."""
+    d = oshape.shape[0]
+    nx = oshape[0]
+    ny = oshape[1] if d > 1 else 1
+    nz = oshape[2] if d > 2 else 1
+    lx, hx = _axis_span(Ro[0], nx)
+    ly, hy = _axis_span(Ro[1] if d > 1 else 0, ny)
+    lz, hz = _axis_span(Ro[2] if d > 2 else 0, nz)
+    m = src.shape[0]
+    for o in range(nx * ny * nz):
+        ix = o % nx
+        iy = (o // nx) % ny
+        iz = o // (nx * ny)
+        for k in range(m):
+            dst[k, o] = src[k, o]
+        for dz in range(lz, hz + 1):
+            z = (iz + dz) % nz if lz else dz
+            for dy in range(ly, hy + 1):
+                y = (iy + dy) % ny if ly else dy
+                for dx in range(lx, hx + 1):
+                    o2 = (z * ny + y) * nx + ((ix + dx) % nx if lx else dx)
+                    for k in range(m):
+                        if use_min:
+                            if src[k, o2] < dst[k, o]:
+                                dst[k, o] = src[k, o2]
+                        elif src[k, o2] > dst[k, o]:
+                            dst[k, o] = src[k, o2]
+
+
+@njit(inline="always")
+def _refresh_cell(v0, v1, v2, sp, start, count, cc, P, Qc, Qe, M, parent, oshape, Ro):
+    """After a collision changed a particle of collision cell ``cc``: its speed sum ``P[cc]`` anew; where one
+    of its ``Q_k`` rises above ``Qe[k, o]`` (a lower bound of ``M_k`` over the neighbourhood of its output cell
+    ``o``), ``M_k`` is raised to it over that neighbourhood."""
+    s = start[cc]
+    n = count[cc]
+    Ps = 0.0
+    a0 = 0.0
+    b0 = 0.0
+    a1 = 0.0
+    b1 = 0.0
+    a2 = 0.0
+    b2 = 0.0
+    for p in range(s, s + n):
+        Ps += sp[p]
+        a0 += max(v0[p], 0.0)
+        b0 += max(-v0[p], 0.0)
+        a1 += max(v1[p], 0.0)
+        b1 += max(-v1[p], 0.0)
+        a2 += max(v2[p], 0.0)
+        b2 += max(-v2[p], 0.0)
+    P[cc] = Ps
+    o = parent[cc]
+    q0 = max(a0, b0)
+    q1 = max(a1, b1)
+    q2 = max(a2, b2)
+    Qc[0, cc] = q0
+    Qc[1, cc] = q1
+    Qc[2, cc] = q2
+    if q0 <= Qe[0, o] and q1 <= Qe[1, o] and q2 <= Qe[2, o]:
+        return
+    q0 = max(q0, Qe[0, o])
+    q1 = max(q1, Qe[1, o])
+    q2 = max(q2, Qe[2, o])
+    Qe[0, o] = q0
+    Qe[1, o] = q1
+    Qe[2, o] = q2
+    d = oshape.shape[0]
+    nx = oshape[0]
+    ny = oshape[1] if d > 1 else 1
+    nz = oshape[2] if d > 2 else 1
+    lx, hx = _axis_span(Ro[0], nx)
+    ly, hy = _axis_span(Ro[1] if d > 1 else 0, ny)
+    lz, hz = _axis_span(Ro[2] if d > 2 else 0, nz)
+    ix = o % nx
+    iy = (o // nx) % ny
+    iz = o // (nx * ny)
+    for dz in range(lz, hz + 1):
+        z = _wrap_index(iz + dz, nz) if lz else dz
+        for dy in range(ly, hy + 1):
+            y = _wrap_index(iy + dy, ny) if ly else dy
+            for dx in range(lx, hx + 1):
+                o2 = (z * ny + y) * nx + (_wrap_index(ix + dx, nx) if lx else dx)
+                if M[0, o2] < q0:
+                    M[0, o2] = q0
+                if M[1, o2] < q1:
+                    M[1, o2] = q1
+                if M[2, o2] < q2:
+                    M[2, o2] = q2
+
+
+@njit(nogil=True, cache=True)
+def _enskog_local_cells(rs, v, x, start, count, inv_dx, shape, chi_cell, w_coll, chib, nb, M, Qe, Qc, P, sp, parent,
+                        oshape, Ro, dt, alpha, coll_sums, record, c0, c1, out):
+    """The Enskog candidates of collision cells ``c0 .. c1 - 1`` with the bounds of the block comment above.
+    Adds (candidates, accepted, violations, energy) to ``out[0:4]``, raises ``out[4]`` (max speed^2) and
+    ``out[5]`` (the largest per-particle candidate rate bound times ``4 pi dt``... as ``omega_max``)."""
+    d = x.shape[0]
+    h = 0.5 * (1.0 + alpha)
+    e_coef = 0.25 * (1.0 - alpha * alpha)
+    two_pi = 2.0 * math.pi
+    cand = 0
+    acc = 0
+    viol = 0
+    energy = 0.0
+    vmax2 = out[4]
+    omax = out[5]
+    v0 = v[0]
+    v1 = v[1]
+    v2 = v[2]
+    for c in range(c0, c1):
+        Nc = count[c]
+        if Nc == 0:
+            continue
+        s0 = start[c]
+        o = parent[c]
+        chb = chib[o]
+        nbc = nb[o]
+        kw = two_pi * w_coll * chb
+        qn = 0.25 * nbc
+        t = 0.0
+        first = True
+        while True:
+            m0 = M[0, o]
+            m1 = M[1, o]
+            m2 = M[2, o]
+            ms = m0 + m1 + m2
+            A = 0.5 * Nc * ms
+            tot = A + qn * P[c]
+            if not tot > 0.0:
+                break
+            if first:
+                first = False
+                om = 2.0 * kw * (0.5 * ms + qn * P[c]) * dt
+                if om > omax:
+                    omax = om
+            t -= math.log(1.0 - _uniform(rs)) / (kw * tot)
+            if t > dt:
+                break
+            cand += 1
+            u = _uniform(rs) * tot
+            if u < A:  # partner term: i uniform, then k ~ M_k and a random sign from the same uniform
+                r = u / A * Nc
+                k = int(r)
+                if k >= Nc:
+                    k = Nc - 1
+                i = s0 + k
+                r = (r - k) * 2.0 * ms
+                sg = 1.0
+                if r >= ms:
+                    sg = -1.0
+                    r -= ms
+                a0 = 0.0
+                a1 = 0.0
+                a2 = 0.0
+                if r < m0:
+                    a0 = sg
+                elif r < m0 + m1:
+                    a1 = sg
+                else:
+                    a2 = sg
+            else:  # particle term: i ~ |v_i|, w ~ (-v_i^.w)_+
+                tgt = (u - A) / qn
+                i = s0 + Nc - 1
+                run = 0.0
+                for p in range(s0, s0 + Nc):
+                    run += sp[p]
+                    if tgt < run:
+                        i = p
+                        break
+                e = sp[i]
+                if not e > 0.0:
+                    continue
+                a0 = -v0[i] / e
+                a1 = -v1[i] / e
+                a2 = -v2[i] / e
+            while True:
+                ra = 2.0 * _uniform(rs) - 1.0
+                rb = 2.0 * _uniform(rs) - 1.0
+                q = ra * ra + rb * rb
+                if q < 1.0:
+                    break
+            r2 = 2.0 * math.sqrt(1.0 - q)
+            w0 = a0 + ra * r2
+            w1 = a1 + rb * r2
+            w2 = a2 + 1.0 - 2.0 * q
+            wn = math.sqrt(w0 * w0 + w1 * w1 + w2 * w2)
+            if not wn > 0.0:
+                continue
+            wn = 1.0 / wn
+            w0 *= wn
+            w1 *= wn
+            w2 *= wn
+            viw = v0[i] * w0 + v1[i] * w1 + v2[i] * w2
+            bw = chb * (abs(w0) * m0 + abs(w1) * m1 + abs(w2) * m2 + nbc * max(-viw, 0.0))
+            ua = _uniform(rs) * bw
+            cp = _cell1(x[0, i] - w0, inv_dx[0], shape[0])
+            if d > 1:
+                cp += shape[0] * _cell1(x[1, i] - w1, inv_dx[1], shape[1])
+                if d > 2:
+                    cp += shape[0] * shape[1] * _cell1(x[2, i] - w2, inv_dx[2], shape[2])
+            ncp = count[cp]
+            # the partner cell's own sums (current): a tighter bound, tested before its particles are read
+            if not ua < chb * (abs(w0) * Qc[0, cp] + abs(w1) * Qc[1, cp] + abs(w2) * Qc[2, cp] + ncp * max(-viw, 0.0)):
+                continue
+            sc = start[cp]
+            sraw = 0.0
+            for p in range(sc, sc + ncp):
+                e = v0[p] * w0 + v1[p] * w1 + v2[p] * w2 - viw
+                if e > 0.0 and p != i:
+                    sraw += e
+            if not sraw > 0.0:
+                continue
+            cm = _cell1(x[0, i] - 0.5 * w0, inv_dx[0], shape[0])
+            if d > 1:
+                cm += shape[0] * _cell1(x[1, i] - 0.5 * w1, inv_dx[1], shape[1])
+                if d > 2:
+                    cm += shape[0] * shape[1] * _cell1(x[2, i] - 0.5 * w2, inv_dx[2], shape[2])
+            chim = chi_cell[cm]
+            S = chim * sraw
+            if S > bw:
+                viol += 1
+            if not ua < S:
+                continue
+            tgt = ua / chim
+            j = -1
+            run = 0.0
+            for p in range(sc, sc + ncp):
+                e = v0[p] * w0 + v1[p] * w1 + v2[p] * w2 - viw
+                if e > 0.0 and p != i:
+                    j = p
+                    run += e
+                    if tgt < run:
+                        break
+            gw = viw - (v0[j] * w0 + v1[j] * w1 + v2[j] * w2)
+            f = h * gw
+            if record:
+                Gs = 0.5 * ((v0[i] + v0[j]) * w0 + (v1[i] + v1[j]) * w1 + (v2[i] + v2[j]) * w2)
+            sa, sb = _collide_pair(v0, v1, v2, i, j, f, w0, w1, w2)
+            sp[i] = math.sqrt(sa)
+            sp[j] = math.sqrt(sb)
+            if sa > vmax2:
+                vmax2 = sa
+            if sb > vmax2:
+                vmax2 = sb
+            _refresh_cell(v0, v1, v2, sp, start, count, c, P, Qc, Qe, M, parent, oshape, Ro)
+            if cp != c:
+                _refresh_cell(v0, v1, v2, sp, start, count, cp, P, Qc, Qe, M, parent, oshape, Ro)
+            acc += 1
+            energy += e_coef * gw * gw
+            if record:
+                ca = parent[c]
+                cb = parent[cp]
+                fh = -0.5 * f
+                p0 = fh * w0 * w0
+                p1 = fh * w1 * w1
+                p2 = fh * w2 * w2
+                p3 = fh * w0 * w1
+                p4 = fh * w0 * w2
+                p5 = fh * w1 * w2
+                q0 = fh * w0 * Gs
+                q1 = fh * w1 * Gs
+                q2 = fh * w2 * Gs
+                coll_sums[0, ca] += p0
+                coll_sums[1, ca] += p1
+                coll_sums[2, ca] += p2
+                coll_sums[3, ca] += p3
+                coll_sums[4, ca] += p4
+                coll_sums[5, ca] += p5
+                coll_sums[6, ca] += q0
+                coll_sums[7, ca] += q1
+                coll_sums[8, ca] += q2
+                coll_sums[0, cb] += p0
+                coll_sums[1, cb] += p1
+                coll_sums[2, cb] += p2
+                coll_sums[3, cb] += p3
+                coll_sums[4, cb] += p4
+                coll_sums[5, cb] += p5
+                coll_sums[6, cb] += q0
+                coll_sums[7, cb] += q1
+                coll_sums[8, cb] += q2
+    out[0] += cand
+    out[1] += acc
+    out[2] += viol
+    out[3] += energy
+    out[4] = vmax2
+    out[5] = omax
+
+
+@njit(cache=True, nogil=True, parallel=True)
+def _enskog_local_strips(states, v, x, start, count, inv_dx, shape, chi_cell, w_coll, chib, nb, M, Qe, Qc, P, sp,
+                         parent, oshape, Ro, dt, alpha, coll_sums, record, nstrips, stats):
+    nc = count.shape[0]
+    rows_per = shape[x.shape[0] - 1]
+    stride = nc // rows_per
+    ncol = 1 if nstrips == 1 else 2
+    for colour in range(ncol):
+        for k in prange((nstrips - colour + ncol - 1) // ncol):
+            sidx = colour + ncol * k
+            rs = states[sidx]
+            c0 = (sidx * rows_per // nstrips) * stride
+            c1 = ((sidx + 1) * rows_per // nstrips) * stride
+            _enskog_local_cells(rs, v, x, start, count, inv_dx, shape, chi_cell, w_coll, chib, nb, M, Qe, Qc, P, sp,
+                                parent, oshape, Ro, dt, alpha, coll_sums, record, c0, c1, stats[sidx])
+
+
+@njit(cache=True, nogil=True)
+def _out_cell_max(Q, count, chi_cell, parent, out):
+    """``out[0:3, o]``: the largest ``Q[k]`` of the collision cells of output cell ``o``; ``out[3]`` the largest
+    count, ``out[4]`` the largest chi."""
+    for o in range(out.shape[1]):
+        for k in range(5):
+            out[k, o] = 0.0
+    for c in range(count.shape[0]):
+        o = parent[c]
+        for k in range(3):
+            if Q[k, c] > out[k, o]:
+                out[k, o] = Q[k, c]
+        if count[c] > out[3, o]:
+            out[3, o] = count[c]
+        if chi_cell[c] > out[4, o]:
+            out[4, o] = chi_cell[c]
+
+
+def enskog_stage(base, v, x, start, count, inv_dx, shape, chi_cell, w_coll, dt, alpha, parent, coll_sums, record,
+                 out_shape, out_dx, subcells=1):
+    """The Enskog collision stage with velocity-aware bounds (the block comment above :func:`_enskog_cell_sums`):
+    the law of :func:`enskog_stage_threaded` (contact-point partner uniform in its collision cell, ``chi`` at the
+    midpoint cell, ``j == i`` refused) with ~4x fewer candidates per collision and the partner cell summed exactly.
+
+    ``parent``: the output cell of each collision cell; ``out_shape``/``out_dx``: the output grid (its cells within
+    ``ceil(sigma / dx_out)`` hold every contact point and midpoint of a particle).  Threaded over strips of
+    collision rows along the slowest axis in two colours, each at least ``(4 R_o + 2) subcells + 1`` rows high
+    (``R_o = ceil(sigma / dx_out)``: a partner's output cell lies within ``R_o`` output rows and a bound is raised
+    over ``R_o`` more), so strips of one colour never touch the same particle, bound or output cell; each strip
+    on its own random sub-stream (the result does not depend on the number of threads).  Returns ``(candidates,
+    accepted, violations, energy_lost, max_speed2, omega_max)``."""
+    d = x.shape[0]
+    nc = count.shape[0]
+    N = v.shape[1]
+    oshape = np.array(out_shape, dtype=np.int64)
+    n_out = int(np.prod(oshape))
+    Ro = np.array([int(math.ceil(1.0 / float(h) - 1e-12)) for h in out_dx], dtype=np.int64)
+    sp = np.empty(N)
+    P = np.empty(nc)
+    Q = np.empty((3, nc))
+    omax5 = np.empty((5, n_out))
+    nbh = np.empty((5, n_out))
+    rows = int(shape[d - 1])
+    hmin = (4 * int(Ro[d - 1]) + 2) * int(subcells) + 1
+    nstrips = rows // hmin
+    if nstrips % 2:
+        nstrips -= 1
+    if nstrips < 2:
+        nstrips = 1
+    stats = np.zeros((nstrips, 6))
+    with _Threads(N):
+        _enskog_cell_sums(v, start, count, sp, P, Q)
+        _out_cell_max(Q, count, chi_cell, parent, omax5)
+        _out_neighbourhood(omax5, nbh, oshape, Ro, False)
+        M = np.ascontiguousarray(nbh[:3])
+        Qe = np.empty((3, n_out))
+        _out_neighbourhood(M, Qe, oshape, Ro, True)  # raise M only above its smallest value around
+        _enskog_local_strips(unit_states(base, nstrips), v, x, start, count, inv_dx, shape, chi_cell, float(w_coll),
+                             np.ascontiguousarray(nbh[4]), np.ascontiguousarray(nbh[3]), M, Qe, Q, P, sp, parent, oshape,
+                             Ro, float(dt), float(alpha), coll_sums, bool(record), nstrips, stats)
+    tot = stats.sum(axis=0)
+    return (int(tot[0]), int(tot[1]), int(tot[2]), float(tot[3]), float(stats[:, 4].max()), float(stats[:, 5].max()))
+
+
+
 def set_threads(n: int | None = None) -> int:
     """Threads of the threaded stages (numba's ``set_num_threads``; ``None``: all numba may use).
     The results do not depend on it.  Returns the number now in use."""
@@ -922,7 +1376,8 @@ def warm_up(scene_stages: bool = True) -> None:
     """Compile (or load from the cache) the kernels for the types the engines pass.
 
     ``scene_stages=False``: only the stage of the 0D scene (``dsmc hcs``), :func:`homogeneous_stage`.  The
-    serial references (``ntc_stage``, ``stream_and_sort``) are not used by the engine: the tests compile them.
+    serial references (``ntc_stage``, ``stream_and_sort``) and the previous Enskog stage (``enskog_stage_threaded``)
+    are not used by the engine: the tests compile them.
     """
     rng = np.random.default_rng(0)
     N = 16
@@ -946,5 +1401,5 @@ def warm_up(scene_stages: bool = True) -> None:
         parent = np.zeros(nc, np.int64)
         cs = np.zeros((9, 1))
         ntc_cells_stage(seed_state(rng), v_out, start, count, np.ones(nc), 0.1, 0.1, 0.9)
-        enskog_stage_threaded(seed_state(rng), v_out, x_out, start, count, inv_dx, shape, np.ones(nc), 0.1, np.ones(nc),
-                              np.ones(nc), vm, 0.1, 0.9, parent, cs, True, 1)
+        enskog_stage(seed_state(rng), v_out, x_out, start, count, inv_dx, shape, np.ones(nc), 0.1, 0.1, 0.9, parent, cs,
+                     True, tuple(int(n) for n in shape // 2), tuple(float(L) for L in 2.0 / inv_dx), 2)

@@ -1,0 +1,168 @@
+"""The Enskog collision stage with velocity-aware bounds (``dsmc.kernels.enskog_stage``, what the engine calls)
+against the previous stage (``enskog_stage_threaded``: the same law with the neighbourhood-maximum bound) and
+against an independent quadrature of the Enskog rate, on one frozen, strongly inhomogeneous 2D configuration
+(density gradient, shear flow, a hot spot).  Fixed seeds; errors from the seed-to-seed spread; 4 combined
+standard errors.
+
+* one step of either stage is a sample of the same process (the same rate density at every candidate, the same
+  cell sweep): the collision count, the energy lost and the collisional transfer sums agree;
+* at a short step the mean collision count is the first-order Enskog expectation
+  ``sum_i (dt/2) int dw chi_m w_coll sum_{j in cp, j != i} ((v_j - v_i).w)_+`` (quadrature over w, no bound);
+* the bound is a true bound: no violation, even at a long step in which most particles collide;
+* fewer candidates per collision than the previous stage (the point of it).
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from dsmc import compiled
+
+pytestmark = pytest.mark.skipif(not compiled.available(), reason="numba is not importable: the compiled stage is not checked")
+
+L = 24.0
+OUT = 16  # output cells per axis (dx_out = 1.5 sigma)
+SUB = 4  # collision cells per output cell per axis (dx = 0.375 sigma)
+N = 20000
+
+
+def _config(seed: int = 7):
+    """Sorted positions and velocities of the frozen configuration and its cell tables."""
+    from dsmc import kernels as K
+
+    rng = np.random.default_rng(seed)
+    # density 1 + 0.8 sin(2 pi x / L) by rejection; shear flow u_x = 0.8 sin(2 pi y / L); T = 4 in a hot disc
+    x = np.empty((2, 0))
+    while x.shape[1] < N:
+        p = rng.random((2, 2 * N)) * L
+        keep = rng.random(2 * N) * 1.8 < 1 + 0.8 * np.sin(2 * np.pi * p[0] / L)
+        x = np.concatenate([x, p[:, keep]], axis=1)
+    x = np.ascontiguousarray(x[:, :N])
+    v = rng.normal(size=(3, N))
+    v[0] += 0.8 * np.sin(2 * np.pi * x[1] / L)
+    hot = (x[0] - 6) ** 2 + (x[1] - 18) ** 2 < 9
+    v[:, hot] *= 2.0
+    nc = (OUT * SUB) ** 2
+    shape = np.array([OUT * SUB] * 2, dtype=np.int64)
+    lengths = np.array([L, L])
+    inv_dx = shape / lengths
+    xs, vs = np.empty_like(x), np.empty_like(v)
+    cell_tmp, cell = np.empty(N, np.int64), np.empty(N, np.int64)
+    count, start = np.empty(nc, np.int64), np.empty(nc, np.int64)
+    K.stream_and_sort(x, v, 0.0, lengths, inv_dx, shape, xs, vs, cell_tmp, cell, count, start)
+    ids = np.arange(nc)
+    parent = (ids % shape[0]) // SUB + OUT * ((ids // shape[0]) // SUB)
+    n_mean = 0.15
+    w_coll = n_mean * nc / N
+    chi = 1.0 + 0.4 * count / count.mean()  # varies from cell to cell, as chi(n_bar) does
+    return dict(x=xs, v=vs, start=start, count=count, inv_dx=inv_dx, shape=shape, chi=chi, w_coll=w_coll, parent=parent)
+
+
+def _old(K, c, v, dt, seed):
+    """One step of the previous stage (its bounds as the engine built them)."""
+    vmax = np.empty(c["count"].size)
+    K.cell_vmax(v, c["start"], c["count"], vmax)
+    oshape, odx = (OUT, OUT), (L / OUT, L / OUT)
+    nb = lambda a: K.neighbourhood_max(a, c["parent"], oshape, odx)[c["parent"]]  # noqa: E731
+    chi_nb, n_nb = nb(c["chi"]), nb(c["count"] * c["w_coll"])
+    bound = np.ascontiguousarray(chi_nb * n_nb * (vmax + nb(vmax)))
+    cs = np.zeros((9, OUT * OUT))
+    r = K.enskog_stage_threaded(K.seed_state(np.random.default_rng(seed)), v, c["x"], c["start"], c["count"], c["inv_dx"],
+                                c["shape"], c["chi"], c["w_coll"], bound, np.ascontiguousarray(chi_nb), vmax, dt, 0.9,
+                                c["parent"], cs, True, SUB)
+    return r, cs
+
+
+def _new(K, c, v, dt, seed):
+    cs = np.zeros((9, OUT * OUT))
+    r = K.enskog_stage(K.seed_state(np.random.default_rng(seed)), v, c["x"], c["start"], c["count"], c["inv_dx"],
+                       c["shape"], c["chi"], c["w_coll"], dt, 0.9, c["parent"], cs, True, (OUT, OUT), (L / OUT, L / OUT),
+                       SUB)
+    return r, cs
+
+
+def _samples(K, c, stage, dt, seeds):
+    """Per seed (from the same velocities): accepted, energy lost, sum xx, yy, xy transfer, heat x; and totals of
+    candidates and violations."""
+    rows, cand, viol = [], 0, 0
+    for s in seeds:
+        r, cs = stage(K, c, c["v"].copy(), dt, s)
+        tot = cs.sum(axis=1)
+        rows.append((r[1], r[3], tot[0], tot[1], tot[3], tot[6]))
+        cand += r[0]
+        viol += r[2]
+    return np.array(rows, dtype=float), cand, viol
+
+
+@pytest.fixture(scope="module")
+def K():
+    from dsmc import kernels
+
+    kernels.set_threads(1)
+    yield kernels
+    kernels.set_threads(None)
+
+
+@pytest.fixture(scope="module")
+def conf():
+    return _config()
+
+
+def test_one_step_is_the_same_process_as_the_previous_stage(K, conf):
+    dt = 0.5  # about 1.2 collisions per particle: many partners and bounds change during the sweep
+    a, cand_a, viol_a = _samples(K, conf, _old, dt, range(100, 140))
+    b, cand_b, viol_b = _samples(K, conf, _new, dt, range(200, 240))
+    assert viol_b == 0
+    names = ("collisions", "energy lost", "P_xx transfer", "P_yy transfer", "P_xy transfer", "q_x transfer")
+    for q, name in enumerate(names):
+        err = math.sqrt(a[:, q].var(ddof=1) / len(a) + b[:, q].var(ddof=1) / len(b))
+        assert abs(a[:, q].mean() - b[:, q].mean()) < 4 * err, (name, a[:, q].mean(), b[:, q].mean(), err)
+    assert a[:, 0].mean() > 0.05 * N / 2  # the step does collide
+    # the point of it: candidates per collision at least 2.5x fewer than with the neighbourhood maxima
+    assert cand_b / b[:, 0].sum() < cand_a / a[:, 0].sum() / 2.5, (cand_a / a[:, 0].sum(), cand_b / b[:, 0].sum())
+
+
+def test_short_step_collision_count_is_the_first_order_enskog_expectation(K, conf):
+    from numba import njit
+
+    @njit(cache=False)
+    def expected(rs_seed, v, x, start, count, inv_dx, shape, chi, w_coll, dt, K_dirs):
+        np.random.seed(rs_seed)
+        tot = 0.0
+        for i in range(v.shape[1]):
+            s = 0.0
+            for _ in range(K_dirs):
+                z = 2.0 * np.random.random() - 1.0
+                ph = 2.0 * math.pi * np.random.random()
+                r = math.sqrt(1.0 - z * z)
+                w0, w1, w2 = r * math.cos(ph), r * math.sin(ph), z
+                cp = (int(math.floor((x[0, i] - w0) * inv_dx[0])) % shape[0]
+                      + shape[0] * (int(math.floor((x[1, i] - w1) * inv_dx[1])) % shape[1]))
+                cm = (int(math.floor((x[0, i] - 0.5 * w0) * inv_dx[0])) % shape[0]
+                      + shape[0] * (int(math.floor((x[1, i] - 0.5 * w1) * inv_dx[1])) % shape[1]))
+                viw = v[0, i] * w0 + v[1, i] * w1 + v[2, i] * w2
+                e = 0.0
+                for p in range(start[cp], start[cp] + count[cp]):
+                    if p != i:
+                        g = v[0, p] * w0 + v[1, p] * w1 + v[2, p] * w2 - viw
+                        if g > 0.0:
+                            e += g
+                s += chi[cm] * w_coll * e
+            tot += 0.5 * 4.0 * math.pi * s / K_dirs * dt
+        return tot
+
+    dt = 0.02  # about 0.05 collisions per particle: second-order terms well below the error (0.4 %)
+    c = conf
+    exact = expected(3, c["v"], c["x"], c["start"], c["count"], c["inv_dx"], c["shape"], c["chi"], c["w_coll"], dt, 200)
+    b, _, viol = _samples(K, c, _new, dt, range(300, 380))
+    mean, se = b[:, 0].mean(), b[:, 0].std(ddof=1) / math.sqrt(len(b))
+    assert viol == 0
+    assert se < 0.008 * exact and abs(mean - exact) < 4 * se, (mean, exact, se)
+
+
+def test_the_bound_holds_at_a_long_step(K, conf):
+    # about 25 collisions per particle within one step: bounds raised many times during the sweep
+    _, cand, viol = _samples(K, conf, _new, 10.0, range(3))
+    assert cand > 0 and viol == 0

@@ -1088,7 +1088,8 @@ def _enskog_local_cells(rs, v, x, start, count, inv_dx, shape, chi_cell, w_coll,
                         oshape, Ro, dt, alpha, coll_sums, record, c0, c1, out):
     """The Enskog candidates of collision cells ``c0 .. c1 - 1`` with the bounds of the block comment above.
     Adds (candidates, accepted, violations, energy) to ``out[0:4]``, raises ``out[4]`` (max speed^2) and
-    ``out[5]`` (the largest per-particle candidate rate bound times ``4 pi dt``... as ``omega_max``)."""
+    ``out[5]`` (``omega_max``: twice the largest per-particle candidate rate times ``dt``, the paper's
+    ``omega`` at the bound, as ``4 pi B dt`` of :func:`enskog_stage_threaded`)."""
     d = x.shape[0]
     h = 0.5 * (1.0 + alpha)
     e_coef = 0.25 * (1.0 - alpha * alpha)
@@ -1123,9 +1124,12 @@ def _enskog_local_cells(rs, v, x, start, count, inv_dx, shape, chi_cell, w_coll,
             tot = A + qn * P[c]
             if not tot > 0.0:
                 break
-            if first:
+            if first:  # omega_max: twice the largest per-particle candidate rate of the cell, times dt
                 first = False
-                om = 2.0 * kw * (0.5 * ms + qn * P[c]) * dt
+                vm = 0.0
+                for p in range(s0, s0 + Nc):
+                    vm = max(vm, sp[p])
+                om = 2.0 * kw * (0.5 * ms + qn * vm) * dt
                 if om > omax:
                     omax = om
             t -= math.log(1.0 - _uniform(rs)) / (kw * tot)

@@ -14,7 +14,10 @@ cell's own bound instead of one bound for the box:
   ``chi(n_bar at x_i - sigma w/2) n_cell(j) Theta(-g.w) |g.w| / B_c`` (``j == i`` refused).
   The bound ``B_c = (chi)_nb (n_cell)_nb (vmax_c + (vmax)_nb)`` takes the maxima over the
   neighbourhood within ``sigma`` of cell ``c`` (computed on the coarser output grid,
-  :func:`neighbourhood_max`); the candidate rate of a particle of cell ``c`` is ``2 pi B_c``.
+  :func:`neighbourhood_max`); the candidate rate of a particle of cell ``c`` is ``2 pi B_c``
+  (:func:`enskog_stage_threaded`).  What the engine calls, :func:`enskog_stage`, draws ``(i, w)``
+  from a velocity-aware bound of the same rate density and sums the partner cell exactly (the
+  block comment above it).
 * **ntc** (Bird, dilute; also the homogeneous 0D scene, where it is the same law as enskog):
   the partner is uniform among the *other* particles of ``i``'s cell, rate per particle
   ``(pi/2) chi_c (count_c - 1) w g_c`` with ``g_c = 2 vmax_c``, acceptance ``|g| / g_c`` and the

@@ -56,6 +56,7 @@ from .collisions import RoundStats
 from .sampling import CellSampler, collision_rows
 from .setup import Init, box_of, initial_particles, mode_projector
 from .spatial import CellDensity, CellGrid, CellIndex, enskog_candidates, ntc_candidates, process_recorded, stream
+from .spatial import SortedCellIndex
 
 __all__ = ["SceneDSMC", "DSMCError", "resolve_scheme", "resolve_kernel"]
 
@@ -404,6 +405,8 @@ class SceneDSMC:
     def _step_compiled(self, s1: float, t1: float, dt: float) -> RoundStats:
         K, g, N = self._K, self.coll_grid, self.N
         d = g.dimension
+        if d and self.scheme is not DSMCScheme.ENSKOG:  # dilute: _step_ntc (streaming fused into the sort)
+            return self._step_ntc(s1, t1, dt)
         if d:
             count = np.empty(g.ncells, dtype=np.int64)
             start = np.empty(g.ncells, dtype=np.int64)
@@ -467,6 +470,60 @@ class SceneDSMC:
         self.time = t1
         self.last_collisions = None
         self.last_coll_rows = rows if enskog else None
+        self.last_dt = dt
+        return st
+
+    def _step_ntc(self, s1: float, t1: float, dt: float) -> RoundStats:
+        """The compiled dilute (NTC) step, in the engine's order (stream, sort, densities and the phi check,
+        collisions), in three passes over the particles instead of five (docs/dsmc.md "Performance"):
+
+        1. the cell counts of the streamed particles (:func:`dsmc.kernels.stream_counts`); the previous
+           step's collision pass counted them already (its ``StreamPlan``), unless walls, another grid or a
+           change of ``x``/``v`` between the steps (the sort then finds the counts wrong and they are redone);
+        2. the densities and the phi check (``DSMCError`` before any state changes), then streaming and the
+           stable counting sort in one scatter (:func:`dsmc.kernels.stream_sort_planned`) into the spares;
+        3. NTC cell by cell (:func:`dsmc.kernels.ntc_stage_next`), which also counts the cells of the next
+           step's streaming while each cell's particles are in the cache.
+
+        The particles are then stored in cell order (``index.order`` is the identity)."""
+        K, g = self._K, self.coll_grid
+        xs, vs, dts = self.x, self.v, dt
+        if self.walls is not None:  # free flight with gravity and walls, then the sort alone
+            xs, vs = self.walls.flight(self.x, self.v, dt, self.rng)
+            dts = 0.0
+        plan = getattr(self, "_plan", None)
+        if plan is None:
+            plan = self._plan = K.StreamPlan()
+        grid = (self._lengths, self._inv_dx, self._shape)
+        start = np.empty(g.ncells, dtype=np.int64)
+        for _ in range(2):
+            count = K.stream_counts(plan, xs, vs, dts, *grid)
+            n_bar, phi_bar = self._smoothed(count * self.w_coll, s1)
+            if K.stream_sort_planned(plan, xs, vs, dts, *grid, self._x_spare, self._v_spare, count, start):
+                break
+            plan.clear()  # counts of other particles (x or v changed since they were made): count these
+        else:
+            raise RuntimeError("dsmc.kernels.stream_sort_planned refused the counts it had just made")
+        self._x_spare, self.x = self.x, self._x_spare
+        self._v_spare, self.v = self.v, self._v_spare
+        self.index = SortedCellIndex(start, count, self._order_id)
+        self.density.n_bar = n_bar
+        chi_c = np.ascontiguousarray(self.closure.chi(phi_bar), dtype=float)
+        # the next step's dt, as step() will compute it (walls: their flight comes first, nothing to plan)
+        dt_next = None if self.walls is not None else float(self.hcs.physical_time((self.step_count + 2) * self.ds)) - t1
+        cand, acc, viol, energy, vmax2, omax = K.ntc_stage_next(K.seed_state(self.rng), self.v, self.x, start, count,
+                                                                chi_c, self.w_coll, dt, self.alpha, plan, dt_next, *grid)
+        st = RoundStats(candidates=int(cand), accepted=int(acc), energy_lost=float(energy), violations=int(viol),
+                        rounds=1, max_speed2=float(vmax2))
+        self.counters.add(st)
+        self.kept_fraction = acc / cand if cand else float("nan")
+        self.omega_max = max(self.omega_max, float(omax))
+        self.collisions += st.accepted
+        self.step_count += 1
+        self.s = s1
+        self.time = t1
+        self.last_collisions = None
+        self.last_coll_rows = None
         self.last_dt = dt
         return st
 

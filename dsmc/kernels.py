@@ -61,7 +61,8 @@ from numba import njit, prange
 
 __all__ = ["stream_and_sort", "cell_vmax", "neighbourhood_max", "ntc_stage", "seed_state", "warm_up",
            "homogeneous_stage", "ntc_cells_stage", "stream_and_sort_threaded", "enskog_stage_threaded",
-           "unit_states", "THREAD_MIN_PARTICLES", "set_threads", "HOMOGENEOUS_GROUP"]
+           "unit_states", "THREAD_MIN_PARTICLES", "set_threads", "HOMOGENEOUS_GROUP",
+           "StreamPlan", "stream_counts", "stream_sort_planned", "ntc_stage_next"]
 
 #: particles per group of the homogeneous scene's threaded stage (3 x 8 x 32768 B = 768 KiB: in L2)
 HOMOGENEOUS_GROUP = 32768
@@ -732,6 +733,264 @@ def _stream_sort_chunks(x, v, dt, lengths, inv_dx, shape, x_out, v_out, cell_tmp
                 x_out[a, q] = _wrap(x[a, p] + v[a, p] * dt, lengths[a])
             for k in range(3):
                 v_out[k, q] = v[k, p]
+
+
+# --- the dilute step: streaming fused into the sort, the next step's cell counts fused into the collisions --
+# The dilute (NTC) step of the scene engine.  Per step: (1) the counts of the streamed particles per cell,
+# (2) a stable counting sort that streams while it scatters (x_out = wrap(x + v dt), v_out = v, in cell
+# order), (3) NTC cell by cell; while a cell's particles are in the cache after their collisions, the
+# collision stage also counts the cells they will stream into at the next step (the next step's (1),
+# given its dt).  The counts are kept per particle chunk (one chunk per thread, ``StreamPlan``), and the
+# sort checks them: every chunk must fill exactly the slots its counts promised, otherwise (positions or
+# velocities changed between the steps, another dt or grid) the counts are recomputed from the particles
+# and the sort redone, so the plan is a cache, never a state: the result is the stable counting sort of
+# the streamed particles whatever the plan, and bitwise the same for any number of threads.
+
+
+@njit(inline="always")
+def _axis_cell(xa, va, dt, L, inv, n):
+    """The streamed coordinate ``wrap(xa + va dt)`` and its cell along one axis (as :func:`stream_and_sort`)."""
+    y = _wrap(xa + va * dt, L)
+    i = int(y * inv)
+    if i >= n:
+        i = n - 1
+    return y, i
+
+
+@njit(nogil=True, cache=True)
+def _count_chunk(x, v, dt, lengths, inv_dx, shape, p0, p1, hk):
+    """Cell counts of the streamed particles ``p0 .. p1 - 1`` added to ``hk``."""
+    d = x.shape[0]
+    j1 = min(1, d - 1)  # the rows of axes 1 and 2 (axis 0 again where the scene has fewer: never read)
+    j2 = min(2, d - 1)
+    x0, v0, x1, v1, x2, v2 = x[0], v[0], x[j1], v[j1], x[j2], v[j2]
+    L0, L1, L2 = lengths[0], lengths[j1], lengths[j2]
+    i0, i1, i2 = inv_dx[0], inv_dx[j1], inv_dx[j2]
+    n0, n1, n2 = shape[0], shape[j1], shape[j2]
+    for p in range(p0, p1):
+        _, c = _axis_cell(x0[p], v0[p], dt, L0, i0, n0)
+        if d > 1:
+            _, c1 = _axis_cell(x1[p], v1[p], dt, L1, i1, n1)
+            c += n0 * c1
+            if d > 2:
+                _, c2 = _axis_cell(x2[p], v2[p], dt, L2, i2, n2)
+                c += n0 * n1 * c2
+        hk[c] += 1
+
+
+@njit(cache=True, nogil=True, parallel=True)
+def _count_chunks(x, v, dt, lengths, inv_dx, shape, bounds, hist):
+    nch = hist.shape[0]
+    for ch in prange(nch):
+        hk = hist[ch]
+        hk[:] = 0
+        _count_chunk(x, v, dt, lengths, inv_dx, shape, bounds[ch], bounds[ch + 1], hk)
+
+
+@njit(nogil=True, cache=True)
+def _scatter_chunk(x, v, dt, lengths, inv_dx, shape, p0, p1, pk, x_out, v_out):
+    """The streamed particles ``p0 .. p1 - 1`` into their slots ``pk[cell]`` (advanced); False when a slot
+    falls outside the arrays (counts that do not belong to these particles)."""
+    d = x.shape[0]
+    N = v.shape[1]
+    j1 = min(1, d - 1)  # as in _count_chunk
+    j2 = min(2, d - 1)
+    x0, x1, x2 = x[0], x[j1], x[j2]
+    v0, v1, v2 = v[0], v[1], v[2]
+    y0, y1, y2 = x_out[0], x_out[j1], x_out[j2]
+    u0, u1, u2 = v_out[0], v_out[1], v_out[2]
+    L0, L1, L2 = lengths[0], lengths[j1], lengths[j2]
+    i0, i1, i2 = inv_dx[0], inv_dx[j1], inv_dx[j2]
+    n0, n1, n2 = shape[0], shape[j1], shape[j2]
+    ok = True
+    for p in range(p0, p1):
+        a0, c = _axis_cell(x0[p], v0[p], dt, L0, i0, n0)
+        a1 = 0.0
+        a2 = 0.0
+        if d > 1:
+            a1, c1 = _axis_cell(x1[p], v1[p], dt, L1, i1, n1)
+            c += n0 * c1
+            if d > 2:
+                a2, c2 = _axis_cell(x2[p], v2[p], dt, L2, i2, n2)
+                c += n0 * n1 * c2
+        q = pk[c]
+        pk[c] = q + 1
+        if q >= N:
+            ok = False
+            continue
+        y0[q] = a0
+        if d > 1:
+            y1[q] = a1
+            if d > 2:
+                y2[q] = a2
+        u0[q] = v0[p]
+        u1[q] = v1[p]
+        u2[q] = v2[p]
+    return ok
+
+
+@njit(cache=True, nogil=True, parallel=True)
+def _planned_sort(x, v, dt, lengths, inv_dx, shape, bounds, hist, count, start, x_out, v_out):
+    """Starts from ``count`` (the column sums of the per-chunk counts ``hist``), then the scatter; True when
+    every chunk filled exactly the slots its counts gave it (the result is then the stable counting sort)."""
+    nch, nc = hist.shape
+    s = 0
+    for c in range(nc):
+        start[c] = s
+        s += count[c]
+    if s != v.shape[1]:
+        return False
+    # the chunk offsets and the final check are O(cells x chunks), serial: one parallel region per sort
+    pos = np.empty((nch, nc), dtype=np.int64)
+    for c in range(nc):
+        s = start[c]
+        for ch in range(nch):
+            pos[ch, c] = s
+            s += hist[ch, c]
+    fine = np.ones(nch, dtype=np.bool_)
+    for ch in prange(nch):
+        fine[ch] = _scatter_chunk(x, v, dt, lengths, inv_dx, shape, bounds[ch], bounds[ch + 1], pos[ch], x_out, v_out)
+    if not fine.all():
+        return False
+    # every chunk filled exactly the slots its counts gave it, cell by cell
+    for c in range(nc):
+        s = start[c]
+        for ch in range(nch):
+            s += hist[ch, c]
+            if pos[ch, c] != s:
+                return False
+    return True
+
+
+@njit(nogil=True, cache=True)
+def _ntc_chunk_next(rs, v, x, start, count, chi_cell, w_coll, dt, h, e_coef, c0, c1, st, want, dt_next, lengths,
+                    inv_dx, shape, hk):
+    """NTC in cells ``c0 .. c1 - 1`` (:func:`_ntc_block` with the cell's bound ``2 max|v|``, as
+    :func:`ntc_cells_stage`), then (``want``) the cells their particles stream into over ``dt_next``, counted
+    into ``hk`` (the chunk's particles are still in the cache)."""
+    rows = np.zeros((9, 1))
+    v0 = v[0]
+    v1 = v[1]
+    v2 = v[2]
+    for c in range(c0, c1):
+        Nc = count[c]
+        if Nc < 2:
+            continue
+        s0 = start[c]
+        m = 0.0
+        for p in range(s0, s0 + Nc):
+            s2 = v0[p] * v0[p] + v1[p] * v1[p] + v2[p] * v2[p]
+            if s2 > m:
+                m = s2
+        if m <= 0.0:
+            continue
+        gc = 2.0 * math.sqrt(m)
+        om = 4.0 * math.pi * chi_cell[c] * Nc * w_coll * gc * dt
+        if om > st[5]:
+            st[5] = om
+        rate_coef = 0.5 * math.pi * Nc * chi_cell[c] * (Nc - 1) * w_coll
+        _ntc_block(rs, v, s0, Nc, gc, rate_coef, dt, h, e_coef, rows, 0, False, st)
+    if want and c1 > c0:
+        p1 = start[c1 - 1] + count[c1 - 1]
+        _count_chunk(x, v, dt_next, lengths, inv_dx, shape, start[c0], p1, hk)
+
+
+@njit(cache=True, nogil=True, parallel=True)
+def _cells_ntc_next(states, v, x, start, count, chi_cell, w_coll, dt, alpha, nchunk, stats, want, dt_next, lengths,
+                    inv_dx, shape, hist, bounds):
+    nc = count.shape[0]
+    ng = hist.shape[0]
+    h = 0.5 * (1.0 + alpha)
+    e_coef = 0.25 * (1.0 - alpha * alpha)
+    for t in prange(ng):
+        k0 = t * nchunk // ng
+        k1 = (t + 1) * nchunk // ng
+        hk = hist[t]
+        if want:
+            hk[:] = 0
+        bounds[t] = start[k0 * nc // nchunk]
+        for k in range(k0, k1):
+            _ntc_chunk_next(states[k], v, x, start, count, chi_cell, w_coll, dt, h, e_coef, k * nc // nchunk,
+                            (k + 1) * nc // nchunk, stats[k], want, dt_next, lengths, inv_dx, shape, hk)
+    bounds[ng] = v.shape[1]
+
+
+class StreamPlan:
+    """The cell counts of the next streaming, per particle chunk (``hist``, chunk ``k`` = particles
+    ``bounds[k] .. bounds[k + 1] - 1``), for given particle arrays, ``dt`` and grid: a cache that
+    :func:`stream_sort_planned` checks, so it can never change a result (see the section text)."""
+
+    def __init__(self):
+        self.clear()
+
+    def clear(self) -> None:
+        self.hist = self.bounds = self.x = self.v = None
+        self.dt = None
+        self.shape = None
+
+    def matches(self, x, v, dt, shape) -> bool:
+        return (self.hist is not None and self.x is x and self.v is v and self.dt == dt
+                and self.shape == tuple(int(s) for s in shape))
+
+    def set(self, x, v, dt, shape, hist, bounds) -> None:
+        self.hist, self.bounds, self.x, self.v = hist, bounds, x, v
+        self.dt = float(dt)
+        self.shape = tuple(int(s) for s in shape)
+
+
+def stream_counts(plan, x, v, dt, lengths, inv_dx, shape) -> np.ndarray:
+    """Particles per collision cell after streaming ``x + v dt`` (periodic wrap; ``x``, ``v`` unchanged),
+    from ``plan`` when it was made for these arrays, ``dt`` and grid, else counted now (into ``plan``)."""
+    if not plan.matches(x, v, dt, shape):
+        N = v.shape[1]
+        nc = int(np.prod(shape))
+        with _Threads(N) as threads:
+            nch = max(1, min(int(threads), N))
+            bounds = np.array([k * N // nch for k in range(nch + 1)], dtype=np.int64)
+            hist = np.empty((nch, nc), dtype=np.int32)
+            _count_chunks(x, v, float(dt), lengths, inv_dx, shape, bounds, hist)
+        plan.set(x, v, dt, shape, hist, bounds)
+    return plan.hist.sum(axis=0, dtype=np.int64)
+
+
+def stream_sort_planned(plan, x, v, dt, lengths, inv_dx, shape, x_out, v_out, count, start) -> bool:
+    """Streaming ``x + v dt`` (periodic wrap) and the stable counting sort by cell in one pass, into ``x_out``,
+    ``v_out`` (``start`` per cell from ``count``, :func:`stream_counts` of the same arguments): bitwise
+    :func:`stream_and_sort`.  False (``x_out``/``v_out`` then hold garbage, ``x``, ``v`` unchanged) when the
+    plan's counts are not those of these particles: clear the plan and count again."""
+    with _Threads(v.shape[1]):
+        return bool(_planned_sort(x, v, float(dt), lengths, inv_dx, shape, plan.bounds, plan.hist, count, start,
+                                  x_out, v_out))
+
+
+def ntc_stage_next(base, v, x, start, count, chi_cell, w_coll, dt, alpha, plan=None, dt_next=None, lengths=None,
+                   inv_dx=None, shape=None):
+    """Within-cell NTC on particles sorted by cell (the law and the random streams of :func:`ntc_cells_stage`,
+    no collisional transfer) threaded over chunks of cells, each with its own random state (the result does
+    not depend on the number of threads).  With ``plan`` and ``dt_next``: also the cell counts of the next
+    streaming over ``dt_next`` into ``plan`` (for these ``x``, ``v``).  Returns ``(candidates, accepted,
+    violations, energy_lost, max_speed2, omega_max)``."""
+    nc = count.shape[0]
+    N = v.shape[1]
+    nchunk = max(1, min(nc, 256))
+    stats = np.zeros((nchunk, 6))
+    want = plan is not None and dt_next is not None
+    d = x.shape[0]
+    if lengths is None:
+        lengths, inv_dx, shape = np.ones(d), np.ones(d), np.ones(d, dtype=np.int64)
+    with _Threads(N) as threads:
+        ng = max(1, min(int(threads), nchunk))
+        hist = np.empty((ng, nc if want else 1), dtype=np.int32)
+        bounds = np.empty(ng + 1, dtype=np.int64)
+        _cells_ntc_next(unit_states(base, nchunk), v, x, start, count, chi_cell, float(w_coll), float(dt), float(alpha),
+                        nchunk, stats, bool(want), float(dt_next) if want else 0.0, lengths, inv_dx, shape, hist, bounds)
+    if plan is not None:
+        if want:
+            plan.set(x, v, dt_next, shape, hist, bounds)
+        else:
+            plan.clear()
+    tot = stats.sum(axis=0)
+    return (int(tot[0]), int(tot[1]), int(tot[2]), float(tot[3]), float(stats[:, 4].max()), float(stats[:, 5].max()))
 
 
 @njit(nogil=True, cache=True)

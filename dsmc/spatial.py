@@ -122,6 +122,24 @@ class CellIndex:
         return self.order[self.start[cells] + k]
 
 
+
+class SortedCellIndex:
+    """The :class:`CellIndex` of particles stored in cell order (the compiled dilute step, which sorts the
+    particle arrays themselves): ``order`` is the identity, ``start``/``count`` per cell, and ``cell`` per
+    particle is made on first use (``np.repeat``: only the steps that sample pay for it)."""
+
+    def __init__(self, start: np.ndarray, count: np.ndarray, order: np.ndarray):
+        self.start, self.count, self.order = start, count, order
+        self._cell = None
+
+    @property
+    def cell(self) -> np.ndarray:
+        if self._cell is None:
+            self._cell = np.repeat(np.arange(self.count.size, dtype=np.int64), self.count)
+        return self._cell
+
+    pick = CellIndex.pick
+
 class CellDensity:
     """The smoothed collision-cell density ``n_bar`` that ``chi`` is evaluated at.
 

@@ -17,7 +17,13 @@ and their ratio is the speed-up threads gave *under the load of the moment* (on 
 ``--numpy-max`` particles (default 1e6) and over fewer steps (it is the baseline, not the target).
 Still loaded (caches, memory bandwidth are shared): rely on the same-run ratios.
 
+For ``dilute_2d`` it also prints, per N, where a 1-thread step goes (``--stages``: CPU ms per step in the
+counts, the fused stream + sort, the collision pass with the next step's counts, and the rest) and the
+rate of the two-stage compiled step it replaced (``stream_and_sort_threaded`` then ``ntc_cells_stage``,
+bitwise the same particles: tests/test_dsmc_kernels.py) on the same particles in the same run.
+
     python benchmarks/bench_dsmc_engine.py [--quick] [--step 0.1] [--sizes 1e4,1e5,1e6,4e6] [--numpy-max 1e6]
+    python benchmarks/bench_dsmc_engine.py --kinds dilute_2d --sizes 1e4,1e5,1e6,4e6   # the dilute rows only
 """
 from __future__ import annotations
 
@@ -96,6 +102,74 @@ def measure(kind: str, N: int, kernel: str, step: float, budget_s: float, thread
             "cand_per_coll": sim.counters.candidates / max(sim.collisions, 1)}
 
 
+def dilute_stages(N: int, step: float, budget_s: float) -> dict:
+    """1 thread, dilute_2d: CPU ms per step in each stage of the fused step, and the collisions per CPU second
+    of the fused step and of the two-stage step it replaced, alternating on copies of the same particles."""
+    from dsmc import kernels as K
+
+    K.set_threads(1)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        sim = SceneDSMC(scene("dilute_2d", N, "numba", step), 0)
+    sim.step()
+    names = ("stream_counts", "stream_sort_planned", "ntc_stage_next")
+    spent = dict.fromkeys(names, 0.0)
+    saved = {n: getattr(K, n) for n in names}
+
+    def timed(name):
+        f = saved[name]
+
+        def g(*a, **k):
+            t = time.process_time()
+            r = f(*a, **k)
+            spent[name] += time.process_time() - t
+            return r
+        return g
+
+    g = sim.coll_grid
+    x, v = sim.x.copy(), sim.v.copy()
+    xo, vo = np.empty_like(x), np.empty_like(v)
+    scratch = np.empty(N, np.int64), np.empty(N, np.int64)
+    rng = np.random.default_rng(1)
+    chi = np.ones(g.ncells)
+
+    def two_stage():
+        nonlocal x, v, xo, vo
+        count, start = np.empty(g.ncells, np.int64), np.empty(g.ncells, np.int64)
+        K.stream_and_sort_threaded(x, v, sim.last_dt, sim._lengths, sim._inv_dx, sim._shape, xo, vo, *scratch, count, start)
+        x, xo = xo, x
+        v, vo = vo, v
+        return K.ntc_cells_stage(K.seed_state(rng), v, start, count, chi, sim.w_coll, sim.last_dt, 1.0)[1]
+
+    cpu = {"fused": 0.0, "two_stage": 0.0}
+    coll = {"fused": 0, "two_stage": 0}
+    steps = 0
+    try:
+        for n in names:
+            setattr(K, n, timed(n))
+        warnings.simplefilter("ignore")  # the auto cells' warning, once per run (restored in finally)
+        while cpu["fused"] < budget_s or steps < 2:
+            c0 = sim.collisions
+            t = time.process_time()
+            sim.step()
+            cpu["fused"] += time.process_time() - t
+            coll["fused"] += sim.collisions - c0
+            t = time.process_time()
+            coll["two_stage"] += two_stage()
+            cpu["two_stage"] += time.process_time() - t
+            steps += 1
+    finally:
+        for n in names:
+            setattr(K, n, saved[n])
+        K.set_threads(None)
+        warnings.resetwarnings()
+    out = {n: 1e3 * spent[n] / steps for n in names}
+    out["rest"] = 1e3 * cpu["fused"] / steps - sum(out.values())
+    out["fused"] = coll["fused"] / cpu["fused"]
+    out["two_stage"] = coll["two_stage"] / cpu["two_stage"]
+    return out
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--quick", action="store_true", help="N = 1e4, 1e5 only")
@@ -104,6 +178,8 @@ def main() -> None:
     ap.add_argument("--kinds", default="homogeneous,cluster_2d,dilute_2d")
     ap.add_argument("--numpy-max", type=float, default=1e6, help="largest N the numpy baseline runs at")
     ap.add_argument("--budget", type=float, default=2.0, help="seconds per measurement (CPU for 1 thread, wall for 2)")
+    ap.add_argument("--no-stages", dest="stages", action="store_false",
+                    help="skip the dilute_2d stage timing and the two-stage comparison")
     args = ap.parse_args()
     sizes = [int(float(s)) for s in (args.sizes or ("1e4,1e5" if args.quick else "1e4,1e5,1e6,4e6")).split(",")]
     import numba
@@ -127,6 +203,15 @@ def main() -> None:
             print(f"{kind:12s} {N:8.0e} {one['subcells']:3d} | {one['coll_s']:10.3g} {one['coll_s_wall']:9.3g} "
                   f"{one['pstep_s']:10.3g} {one['bytes']:7.0f} {one['cand_per_coll']:9.1f} {one['viol']:4d} | "
                   f"{duo_s} | {ref_s}", flush=True)
+    if args.stages and "dilute_2d" in args.kinds.split(","):
+        print("# dilute_2d, 1 thread, CPU ms per step: counts (0 when the collision pass made them) | fused stream + sort |"
+              " collisions + next counts | rest; then coll/s of the fused step and of the two-stage step it replaced,"
+              " alternating on the same particles")
+        print(f"{'N':>8s} | {'counts':>7s} {'sort':>7s} {'collide':>8s} {'rest':>6s} | {'fused':>9s} {'two-stage':>9s} {'ratio':>6s}")
+        for N in sizes:
+            r = dilute_stages(N, args.step, args.budget)
+            print(f"{N:8.0e} | {r['stream_counts']:7.2f} {r['stream_sort_planned']:7.2f} {r['ntc_stage_next']:8.2f} "
+                  f"{r['rest']:6.2f} | {r['fused']:9.3g} {r['two_stage']:9.3g} {r['fused'] / r['two_stage']:6.2f}", flush=True)
     load = os.getloadavg() if hasattr(os, "getloadavg") else (float("nan"),) * 3
     print(f"# load average {load[0]:.1f} {load[1]:.1f} {load[2]:.1f} at the end")
 

@@ -136,10 +136,21 @@ def _direction(s, w):
     w[2] = 1.0 - 2.0 * q
 
 
-def seed_state(rng: np.random.Generator) -> np.ndarray:
-    """A fresh xoshiro256+ state (4 nonzero uint64) from ``rng``: one per kernel call."""
-    st = rng.integers(1, 2**63, size=4, dtype=np.uint64)
+def _full_words(g: np.random.Generator, shape) -> np.ndarray:
+    """xoshiro256+ states: uniform 64-bit words (the lowest bit of the first word set: never the all-zero state).
+
+    The words must use all 64 bits.  States drawn below 2**63 (as here before) made the first output of every
+    fresh state, ``s0 + s3``, the sum of two uniforms: a triangular first uniform (variance 1/24, not 1/12).
+    The first candidate gap of every unit of work (a chunk of cells, every step) was then short, which raised
+    the NTC collision rate by 1.2 % with 8 cells per chunk and by 2 % with one (tests/test_dsmc_kernels.py)."""
+    st = g.integers(0, 2**64, size=shape, dtype=np.uint64, endpoint=False)
+    st[..., 0] |= np.uint64(1)
     return st
+
+
+def seed_state(rng: np.random.Generator) -> np.ndarray:
+    """A fresh xoshiro256+ state (4 uint64, :func:`_full_words`) from ``rng``: one per kernel call."""
+    return _full_words(rng, 4)
 
 
 @njit(inline="always")
@@ -392,9 +403,9 @@ def ntc_stage(rs, v, start, count, chi_cell, w_coll, vmax_cell, dt, alpha, paren
 
 
 def unit_states(base, n: int) -> np.ndarray:
-    """``n`` independent xoshiro256+ states (rows of 4 nonzero uint64) from the base state ``base``."""
+    """``n`` independent xoshiro256+ states (rows of 4 uint64, :func:`_full_words`) from the base state ``base``."""
     g = np.random.default_rng(np.asarray(base, dtype=np.uint64))
-    return g.integers(1, 2**63, size=(max(int(n), 1), 4), dtype=np.uint64)
+    return _full_words(g, (max(int(n), 1), 4))
 
 
 @njit(inline="always")

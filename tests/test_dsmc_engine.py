@@ -115,8 +115,27 @@ def _cooling(kernel, seed, steps=60):
     return r["theta_mean"], float(np.mean(a2)), sim.collisions_per_particle / sim.s
 
 
+def _dilute_cooling(kernel, seed, steps=60):
+    """Inelastic dilute 2D box (boltzmann closure: NTC within cells, the fused compiled step), alpha 0.6:
+    theta after the run, a2 over the second half and collisions per unit s."""
+    sc = _scene(0.6, 0.01, 40.0, 4, 2, f"particles = 4000\nsubcells = 2\nseed = {seed}\nkernel = \"{kernel}\"",
+                closure="boltzmann")
+    return _cooling_observables(SceneDSMC(sc), steps)
+
+
+def _cooling_observables(sim, steps):
+    a2 = []
+    for k in range(steps):
+        sim.step()
+        if k >= steps // 2:
+            a2.append(sim.diagnostics()["a2"])
+    r = sim.diagnostics()
+    return r["theta_mean"], float(np.mean(a2)), sim.collisions_per_particle / sim.s
+
+
 @needs_numba
-@pytest.mark.parametrize("observables", [_equilibrium, _cooling], ids=["elastic_2d_pressure", "inelastic_1d_cooling"])
+@pytest.mark.parametrize("observables", [_equilibrium, _cooling, _dilute_cooling],
+                         ids=["elastic_2d_pressure", "inelastic_1d_cooling", "inelastic_2d_dilute_ntc"])
 def test_compiled_engine_is_statistically_the_numpy_engine(observables):
     seeds = range(4)
     est = {k: np.array([observables(k, s) for s in seeds]) for k in ("numpy", "numba")}

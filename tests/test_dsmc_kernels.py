@@ -182,3 +182,99 @@ def test_strip_threaded_enskog_is_statistically_the_numpy_engine():
         err = math.sqrt(a.var(ddof=1) / a.size + b.var(ddof=1) / b.size)
         assert err > 0 and abs(a.mean() - b.mean()) < 4 * err, (q, a.mean(), b.mean(), err)
         assert err < 0.02 * abs(a.mean()) or q == 1
+
+
+def _two_stage_ntc_step(K, sim, x, v, rng, dt):
+    """The dilute step as the engine ran it before the fused path: ``stream_and_sort_threaded``, then
+    ``ntc_cells_stage`` (both kept as the references); returns the new (x, v, accepted)."""
+    g = sim.coll_grid
+    N = sim.N
+    xo, vo = np.empty_like(x), np.empty_like(v)
+    count, start = np.empty(g.ncells, np.int64), np.empty(g.ncells, np.int64)
+    K.stream_and_sort_threaded(x, v, dt, sim._lengths, sim._inv_dx, sim._shape, xo, vo, np.empty(N, np.int64),
+                               np.empty(N, np.int64), count, start)
+    chi_c = np.ones(g.ncells)  # the boltzmann closure
+    res = K.ntc_cells_stage(K.seed_state(rng), vo, start, count, chi_c, sim.w_coll, dt, sim.alpha)
+    return xo, vo, res[1]
+
+
+@needs_numba
+@pytest.mark.parametrize("dim", [1, 2, 3])
+def test_fused_dilute_step_is_bitwise_the_two_stage_step(K, dim, monkeypatch):
+    """The engine's fused dilute step (stream in the sort's scatter, next counts in the collision pass) is
+    bitwise the two-stage step (serial-reference sort + NTC over cell chunks), step after step, on 1 and 2
+    threads, also when the velocities are changed between two steps (the planned counts are then stale:
+    the sort must find out and count again) and across a change of the collision grid."""
+    monkeypatch.setattr(K, "THREAD_MIN_PARTICLES", 0)
+    counted = []  # the passes that counted the particles (the other steps use the collision pass's counts)
+    count_chunks = K._count_chunks
+    monkeypatch.setattr(K, "_count_chunks", lambda *a: counted.append(1) or count_chunks(*a))
+    L, cells = {1: (60.0, 6), 2: (60.0, 6), 3: (24.0, 3)}[dim]
+    sc = dsmc_scene(uniform_case(0.8, 0.01, L, cells, "boltzmann", dim), "particles = 8000\nseed = 9\nsubcells = 2\n")
+    for threads in (1, 2) if _two_threads(K) else (1,):
+        K.set_threads(threads)
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            sim = SceneDSMC(sc)
+        x, v = sim.x.copy(), sim.v.copy()
+        counted.clear()
+        rng = np.random.default_rng()
+        rng.bit_generator.state = sim.rng.bit_generator.state
+        for k in range(7):
+            if k == 4:  # an outside change of v between steps: the plan made in step 3 no longer fits
+                sim.v[0, ::3] *= -1.0
+                v[0, ::3] *= -1.0
+            if k == 6:  # finer collision cells (as the automatic cells do): the plan is for the old grid
+                sim._regrid(3)
+            s1 = (sim.step_count + 1) * sim.ds
+            dt = float(sim.hcs.physical_time(s1)) - sim.time
+            c0 = sim.collisions
+            sim.step()
+            x, v, acc = _two_stage_ntc_step(K, sim, x, v, rng, dt)
+            assert sim.collisions - c0 == acc > 0
+            assert np.array_equal(sim.x, x) and np.array_equal(sim.v, v), (threads, k)
+        cell = sim.coll_grid.cell_of(sim.x)  # the lazily made cell ids are those of the stored positions
+        assert np.array_equal(sim.index.cell, cell) and np.all(np.diff(cell) >= 0)
+        assert sim.counters.violations == 0
+        assert len(counted) == 3  # the first step, after the change of v, after the new grid
+
+
+@needs_numba
+def test_fresh_unit_states_give_uniform_first_draws(K):
+    """Every unit of work starts a fresh xoshiro256+ state each step, so its first uniform must already be
+    uniform: mean 1/2 and variance 1/12 within 5 standard errors (states drawn below 2**63 gave the
+    triangular s0 + s3: variance 1/24, about 170 standard errors off)."""
+    from numba import njit
+
+    @njit
+    def first(states):
+        out = np.empty(states.shape[0])
+        for k in range(states.shape[0]):
+            out[k] = K._uniform(states[k])
+        return out
+
+    n = 100_000
+    for u in (first(K.unit_states(K.seed_state(np.random.default_rng(0)), n)),
+              first(np.array([K.seed_state(np.random.default_rng(s)) for s in range(20_000)]))):
+        m = u.size
+        assert abs(u.mean() - 0.5) < 5 * math.sqrt(1 / 12 / m)
+        assert abs(u.var() - 1 / 12) < 5 * math.sqrt((1 / 80 - 1 / 144) / m)
+
+
+@needs_numba
+def test_cell_stage_collision_count_is_the_exact_pair_rate(K):
+    """NTC over cells of one cell per chunk (a fresh random state per cell and step, the case the seeding
+    bias hit hardest): the collisions in a step of equilibrium velocities against the exact expectation
+    (pi w dt / 2) sum over the cell's ordered pairs of |g|, within 4 standard errors (0.2 % each; the old
+    seeding gave +1.1 %)."""
+    rng = np.random.default_rng(11)
+    Nc, ncell, w, dt = 20, 200, 0.1, 0.05
+    count = np.full(ncell, Nc, np.int64)
+    start = np.arange(ncell, dtype=np.int64) * Nc
+    acc, expected = 0, 0.0
+    for _ in range(200):
+        v = rng.normal(size=(3, Nc * ncell))
+        u = v.reshape(3, ncell, Nc)
+        expected += 0.5 * math.pi * w * dt * float(np.sqrt(((u[:, :, :, None] - u[:, :, None, :]) ** 2).sum(0)).sum())
+        acc += K.ntc_cells_stage(K.seed_state(rng), v, start, count, np.ones(ncell), w, dt, 1.0)[1]
+    assert abs(acc / expected - 1.0) < 4.0 * math.sqrt(acc) / expected, (acc / expected, math.sqrt(acc) / expected)

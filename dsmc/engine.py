@@ -152,7 +152,7 @@ class SceneDSMC:
         if not particles:  # scales, grids and metadata only (what the combined outputs need)
             self.x = self.v = self.density = self.index = self.sampler = self._mode = None
             return
-        self._scratch = np.full(N, np.iinfo(np.int64).max, dtype=np.int64)
+        self._scratch = np.full(N, np.iinfo(np.int64).max, dtype=np.int64) if self.kernel is DSMCKernel.NUMPY else None
         if state is None:
             self.x, self.v, n0_cells = initial_particles(self, Init(init))
         else:
@@ -395,8 +395,9 @@ class SceneDSMC:
         self._K = kernels
         self._order_id = np.arange(N, dtype=np.int64)
         self._v_spare = np.empty_like(self.v)
-        self._cell_tmp = np.empty(N, dtype=np.int64)
-        self._cell_spare = np.empty(N, dtype=np.int64)
+        dilute = bool(d) and self.scheme is not DSMCScheme.ENSKOG  # _step_ntc needs no cell-id scratch
+        self._cell_tmp = None if dilute else np.empty(N, dtype=np.int64)
+        self._cell_spare = None if dilute else np.empty(N, dtype=np.int64)
         if d:
             self._lengths = np.array(g.lengths, dtype=float)
             self._set_grid(self.subcells)  # _shape, _inv_dx

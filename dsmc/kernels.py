@@ -1192,7 +1192,8 @@ def warm_up(scene_stages: bool = True) -> None:
     """Compile (or load from the cache) the kernels for the types the engines pass.
 
     ``scene_stages=False``: only the stage of the 0D scene (``dsmc hcs``), :func:`homogeneous_stage`.  The
-    serial references (``ntc_stage``, ``stream_and_sort``) are not used by the engine: the tests compile them.
+    references (``ntc_stage``, ``stream_and_sort``, ``ntc_cells_stage``) are not used by the engine: the tests
+    compile them.
     """
     rng = np.random.default_rng(0)
     N = 16
@@ -1215,6 +1216,18 @@ def warm_up(scene_stages: bool = True) -> None:
         cell_vmax(v_out, start, count, vm)
         parent = np.zeros(nc, np.int64)
         cs = np.zeros((9, 1))
-        ntc_cells_stage(seed_state(rng), v_out, start, count, np.ones(nc), 0.1, 0.1, 0.9)
         enskog_stage_threaded(seed_state(rng), v_out, x_out, start, count, inv_dx, shape, np.ones(nc), 0.1, np.ones(nc),
                               np.ones(nc), vm, 0.1, 0.9, parent, cs, True, 1)
+    for d in (1, 2, 3):  # the dilute step (SceneDSMC._step_ntc)
+        x = rng.random((d, N)) * 4.0
+        shape = np.full(d, 2, dtype=np.int64)
+        lengths = np.full(d, 4.0)
+        inv_dx = shape / lengths
+        nc = 2 ** d
+        x_out, v_out = np.empty_like(x), np.empty_like(v)
+        start = np.empty(nc, np.int64)
+        plan = StreamPlan()
+        count = stream_counts(plan, x, v, 0.1, lengths, inv_dx, shape)
+        stream_sort_planned(plan, x, v, 0.1, lengths, inv_dx, shape, x_out, v_out, count, start)
+        ntc_stage_next(seed_state(rng), v_out, x_out, start, count, np.ones(nc), 0.1, 0.1, 0.9, plan, 0.1, lengths,
+                       inv_dx, shape)

@@ -147,7 +147,6 @@ def dilute_stages(N: int, step: float, budget_s: float) -> dict:
     try:
         for n in names:
             setattr(K, n, timed(n))
-        warnings.simplefilter("ignore")  # the auto cells' warning, once per run (restored in finally)
         while cpu["fused"] < budget_s or steps < 2:
             c0 = sim.collisions
             t = time.process_time()
@@ -162,7 +161,6 @@ def dilute_stages(N: int, step: float, budget_s: float) -> dict:
         for n in names:
             setattr(K, n, saved[n])
         K.set_threads(None)
-        warnings.resetwarnings()
     out = {n: 1e3 * spent[n] / steps for n in names}
     out["rest"] = 1e3 * cpu["fused"] / steps - sum(out.values())
     out["fused"] = coll["fused"] / cpu["fused"]
@@ -171,6 +169,7 @@ def dilute_stages(N: int, step: float, budget_s: float) -> dict:
 
 
 def main() -> None:
+    warnings.simplefilter("ignore")  # the automatic cells' CellSizeWarning of the small boxes, once per step
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--quick", action="store_true", help="N = 1e4, 1e5 only")
     ap.add_argument("--step", type=float, default=0.1, help="dsmc.step (mean free times per step), default 0.1")

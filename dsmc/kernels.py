@@ -42,10 +42,14 @@ as the single-stream references of the tests; the numpy path, dsmc.collisions, i
   collision per particle; NTC within each group with each particle's one-cell collision rate; groups
   on separate threads.  Cache locality is what pays here (the one-cell stage's random pairs over a
   24 MB array left the cache at N = 1e6).
-* :func:`ntc_cells_stage`: within-cell NTC threaded over chunks of cells (cell maxima taken inside).
+* the dilute step (what ``SceneDSMC._step_ntc`` calls): :func:`stream_counts`, :func:`stream_sort_planned`
+  (streaming fused into the counting sort) and :func:`ntc_stage_next` (within-cell NTC threaded over chunks
+  of cells, which also counts the next step's cells: :class:`StreamPlan`); bitwise the two-stage step
+  ``stream_and_sort_threaded`` + :func:`ntc_cells_stage`, which stays as the reference of the tests;
 * :func:`enskog_stage_threaded`: contact-point partners, cells cut into strips along the slowest axis
   at least ``2 ceil(sigma/dx) + subcells + 1`` rows high, two colours run one after the other.
-* :func:`stream_and_sort_threaded`: the counting sort over particle chunks, bitwise the serial one.
+* :func:`stream_and_sort_threaded`: the counting sort over particle chunks, bitwise the serial one (the
+  Enskog and wall steps).
 
 Below ``THREAD_MIN_PARTICLES`` particles they run on one thread.  Results do not depend on the number
 of threads (each unit of work has its own random state, :func:`unit_states`); benchmarks in

@@ -497,9 +497,15 @@ class SceneDSMC:
             plan = self._plan = K.StreamPlan()
         grid = (self._lengths, self._inv_dx, self._shape)
         start = np.empty(g.ncells, dtype=np.int64)
-        for _ in range(2):
+        for attempt in range(2):
             count = K.stream_counts(plan, xs, vs, dts, *grid)
-            n_bar, phi_bar = self._smoothed(count * self.w_coll, s1)
+            try:
+                n_bar, phi_bar = self._smoothed(count * self.w_coll, s1)
+            except DSMCError:
+                if attempt:
+                    raise
+                plan.clear()  # planned counts may be of other particles: the particles' own counts decide
+                continue
             if K.stream_sort_planned(plan, xs, vs, dts, *grid, self._x_spare, self._v_spare, count, start):
                 break
             plan.clear()  # counts of other particles (x or v changed since they were made): count these

@@ -122,7 +122,6 @@ class CellIndex:
         return self.order[self.start[cells] + k]
 
 
-
 class SortedCellIndex:
     """The :class:`CellIndex` of particles stored in cell order (the compiled dilute step, which sorts the
     particle arrays themselves): ``order`` is the identity, ``start``/``count`` per cell, and ``cell`` per
@@ -139,6 +138,7 @@ class SortedCellIndex:
         return self._cell
 
     pick = CellIndex.pick
+
 
 class CellDensity:
     """The smoothed collision-cell density ``n_bar`` that ``chi`` is evaluated at.

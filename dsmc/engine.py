@@ -404,12 +404,13 @@ class SceneDSMC:
     def _step_compiled(self, s1: float, t1: float, dt: float) -> RoundStats:
         K, g, N = self._K, self.coll_grid, self.N
         d = g.dimension
+        wall_step = None  # a wall scene: the flight's counters, added once the step passes the phi check
         if d:
             count = np.empty(g.ncells, dtype=np.int64)
             start = np.empty(g.ncells, dtype=np.int64)
             xs, vs, dts = self.x, self.v, dt
             if self.walls is not None:  # free flight with gravity and walls, then the sort alone
-                xs, vs = self.walls.flight(self.x, self.v, dt, self.rng)
+                xs, vs, wall_step = self.walls.flight(self.x, self.v, dt, self.rng)
                 dts = 0.0
             K.stream_and_sort_threaded(xs, vs, dts, self._lengths, self._inv_dx, self._shape, self._x_spare,
                                        self._v_spare, self._cell_tmp, self._cell_spare, count, start)
@@ -417,7 +418,14 @@ class SceneDSMC:
             count = np.array([N], dtype=np.int64)
             start = np.zeros(1, dtype=np.int64)
         n_cell = count * self.w_coll
-        n_bar, phi_bar = self._smoothed(n_cell, s1)
+        try:
+            n_bar, phi_bar = self._smoothed(n_cell, s1)
+        except DSMCError:
+            if wall_step is not None:  # the refused step's re-emissions undone: the generator as before it
+                self.walls.discard(wall_step, self.rng)
+            raise
+        if wall_step is not None:
+            self.walls.add(wall_step)
         if d:  # commit the streamed, sorted particles (the previous arrays become the spares)
             self._x_spare, self.x = self.x, self._x_spare
             self._v_spare, self.v = self.v, self._v_spare

@@ -28,6 +28,7 @@ DSMC's measure of the wall heat flux (to compare with the hydro column ``wall_he
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -71,6 +72,13 @@ def free_flight(x, v, dt: float, lengths, sides, g=(0.0, 0.0, 0.0), T_w: float =
     lies in ``[0, L)`` (a particle left exactly on the upper wall is moved to the largest float
     below ``L``, so a cell index ``floor(x n / L)`` never wraps it to the other wall).
     """
+    heat = _fly(x, v, dt, lengths, sides, g, T_w, rng, max_bounces, impulse)
+    _wrap(x, lengths, sides)
+    return heat
+
+
+def _fly(x, v, dt, lengths, sides, g, T_w, rng, max_bounces, impulse):
+    """:func:`free_flight` without the final wrap/clip of the positions (the caller does it once)."""
     d = x.shape[0]
     g = np.asarray(g, float)
     gd = g[:d, None]
@@ -136,16 +144,30 @@ def free_flight(x, v, dt: float, lengths, sides, g=(0.0, 0.0, 0.0), T_w: float =
         active = active[hi_idx]
     else:  # pragma: no cover
         raise RuntimeError(f"more than {max_bounces} wall hits in one step: the step is far too long")
-    for a in range(nax):
+    return heat
+
+
+def _wrap(x, lengths, sides) -> None:
+    """Periodic axes wrapped into ``[0, L)``; walled axes clipped to ``[0, L)`` (round-off), in place."""
+    for a in range(min(x.shape[0], len(sides))):
         L = float(lengths[a])
         if sides[a][0] == PERIODIC:
             x[a] %= L
         else:  # round-off: keep every position in [0, L)
             np.clip(x[a], 0.0, np.nextafter(L, 0.0), out=x[a])
-    return heat
 
 
 # --- the engine's wall hook (dsmc.engine.SceneDSMC.walls) ------------------------------------------------
+
+
+@dataclass
+class WallStep:
+    """What one step's flight would add to the wall counters (:meth:`DSMCWalls.flight`): the energy and the normal
+    impulse per wall (simulated units), and the generator state before the step's re-emissions."""
+
+    rng_state: dict
+    energy: dict = field(default_factory=dict)
+    impulse: dict = field(default_factory=dict)
 
 
 class WallClock:
@@ -182,7 +204,12 @@ class DSMCWalls:
     scene) and calls it at three points of a step, in this order:
 
     1. :meth:`flight` instead of the periodic streaming: ballistic flight under gravity with the
-       walls (:func:`free_flight`) on copies of ``x, v``; the compiled sort then runs with ``dt = 0``.
+       walls (:func:`free_flight`, bit for bit) into the hook's buffers, ``x, v`` left as they are; the
+       compiled sort then runs with ``dt = 0``.  The step's wall counters come back with it
+       (:class:`WallStep`): once the step has passed the engine's phi check the engine calls
+       :meth:`add`; a step refused there (:class:`dsmc.engine.DSMCError`) calls :meth:`discard`,
+       which puts the generator back to its state before the re-emissions, so the error checkpoint
+       holds the counters and the random stream of the last good step.
     2. :meth:`enskog_args` on the arguments of the compiled Enskog stage: the collision grid padded
        with empty ghost cells (``ceil(1/dx) + 1`` per walled side, positions shifted), so that a
        contact point ``x_i - sigma w`` beyond a wall finds an empty cell and the candidate is
@@ -222,6 +249,8 @@ class DSMCWalls:
         self.energy = {k: 0.0 for k in self.keys}  # into the gas since the start (simulated units)
         self.impulse = {k: 0.0 for k in self.keys}  # normal momentum given to the gas since the start
         self._pad_key = None  # the collision grid the ghost padding was built for (automatic cells change it)
+        self._padded: dict = {}  # per-argument padded buffers of that grid (see _pad)
+        self._xbuf = self._vbuf = self._out = self._tmp = self._xpad = None  # per-step buffers, reused
 
     def _pad_tables(self, shape, inv_dx) -> None:
         """Ghost padding of the collision grid ``shape`` (``ceil(1/dx) + 1`` empty cells beyond each wall)."""
@@ -243,6 +272,7 @@ class DSMCWalls:
             stride_p *= int(self.pad_shape[a])
         self.pad_index = flat
         self.pad_ncells = int(np.prod(self.pad_shape))
+        self._padded = {}
         self._pad_key = key
 
     def clock(self, hcs) -> WallClock:
@@ -250,31 +280,80 @@ class DSMCWalls:
 
     # --- 1. free flight -----------------------------------------------------------------------------
     def flight(self, x, v, dt: float, rng):
-        """Copies of ``x, v`` advanced by ``dt`` (gravity, walls); the wall energy and impulse are accumulated."""
-        xn, vn = x.copy(), v.copy()
-        imp: dict = {}
-        heat = free_flight(xn, vn, dt, self.lengths, self.sides, g=self.g, T_w=self.T_w, rng=rng, impulse=imp)
-        for k, e in heat.items():
+        """``(x_new, v_new, step)``: ``x, v`` advanced by ``dt`` (gravity, walls) into the hook's own buffers
+        (reused every step; the engine only reads them, in its sort), and the step's :class:`WallStep`:
+        its wall energy and impulse and the generator state before its re-emissions.  Nothing of the hook
+        changes here: the engine calls :meth:`add` once the step has passed its checks, or :meth:`discard`
+        (the generator back to that state) when the step is refused.
+
+        Bit for bit :func:`free_flight` on copies: every particle flies ballistically in one vectorised pass,
+        and only the particles that end it beyond a wall fly again through :func:`free_flight`'s hit loop
+        (in index order: the same re-emissions, in the same order, from the same random numbers)."""
+        step = WallStep(rng_state=rng.bit_generator.state)
+        d, N = self.d, x.shape[1]
+        if self._xbuf is None or self._xbuf.shape != (d, N):
+            self._xbuf, self._vbuf = np.empty((d, N)), np.empty((3, N))
+            self._out, self._tmp = np.empty(N, dtype=bool), np.empty(N, dtype=bool)
+        xn, vn, out, tmp = self._xbuf, self._vbuf, self._out, self._tmp
+        dt = float(dt)
+        g = self.g
+        out[:] = False
+        for a in range(d):  # x + v dt + g dt^2 / 2, in free_flight's order of operations
+            np.multiply(v[a], dt, out=xn[a])
+            xn[a] += x[a]
+            xn[a] += 0.5 * g[a] * dt * dt
+            if self.walled[a]:
+                np.less(xn[a], 0.0, out=tmp)
+                out |= tmp
+                np.greater(xn[a], self.lengths[a], out=tmp)
+                out |= tmp
+        for q in range(3):
+            np.add(v[q], g[q] * dt, out=vn[q])
+        hit = np.flatnonzero(out)
+        if hit.size:
+            xh, vh = x[:, hit], v[:, hit]
+            step.energy = _fly(xh, vh, dt, self.lengths, self.sides, g, self.T_w, rng, 100, step.impulse)
+            xn[:, hit] = xh
+            vn[:, hit] = vh
+        _wrap(xn, self.lengths, self.sides)
+        return xn, vn, step
+
+    def add(self, step: WallStep) -> None:
+        """Add a step's wall energy and impulse to the cumulative counters (the step is committed)."""
+        for k, e in step.energy.items():
             self.energy[k] += e
-        for k, p in imp.items():
+        for k, p in step.impulse.items():
             self.impulse[k] += p
-        return xn, vn
+
+    @staticmethod
+    def discard(step: WallStep, rng) -> None:
+        """A refused step: the generator back to its state before the step's re-emissions (nothing was added)."""
+        rng.bit_generator.state = step.rng_state
 
     # --- 2. the Enskog stage on the padded grid -----------------------------------------------------
-    def _pad(self, a, fill=0):
-        out = np.full(self.pad_ncells, fill, dtype=np.asarray(a).dtype)
+    def _pad(self, name, a):
+        """``a`` (one value per collision cell) on the padded grid, in a buffer kept per argument: the ghost
+        cells are zero from its creation and are never written (the compiled stage only reads these)."""
+        a = np.asarray(a)
+        out = self._padded.get(name)
+        if out is None or out.dtype != a.dtype:
+            out = self._padded[name] = np.zeros(self.pad_ncells, dtype=a.dtype)
         out[self.pad_index] = a
         return out
 
     def enskog_args(self, v, x, start, count, inv_dx, shape, chi_cell, w_coll, bound, chi_nb, vmax_cell, dt, alpha,
                     parent, coll_sums, record):
         """The arguments of :func:`dsmc.kernels.enskog_stage_threaded` (after the seed, before ``subcells``) on the padded grid: the
-        same particles and cells, plus empty ghost cells beyond each wall (a contact point there is rejected)."""
+        same particles and cells, plus empty ghost cells beyond each wall (a contact point there is rejected).
+        The shifted positions and padded arrays live in buffers reused every step (rebuilt when the grid changes)."""
         self._pad_tables(shape, inv_dx)
+        if self._xpad is None or self._xpad.shape != x.shape:
+            self._xpad = np.empty(x.shape)
+        xs = np.add(x, self.shift, out=self._xpad)
         p = self._pad
-        return (v, np.ascontiguousarray(x + self.shift), p(start), p(count), inv_dx, self.pad_shape,
-                p(chi_cell), w_coll, p(bound), p(np.asarray(chi_nb)), p(vmax_cell), dt, alpha, p(parent),
-                coll_sums, record)
+        return (v, xs, p("start", start), p("count", count), inv_dx, self.pad_shape,
+                p("chi_cell", chi_cell), w_coll, p("bound", bound), p("chi_nb", chi_nb), p("vmax_cell", vmax_cell), dt,
+                alpha, p("parent", parent), coll_sums, record)
 
     # --- 3. diagnostics, state ----------------------------------------------------------------------
     def row(self, sim) -> dict:

@@ -221,3 +221,104 @@ def test_no_slip_wall_is_bounce_back():
     np.testing.assert_allclose(v, [[1.0, -2.0], [-0.3, 0.7], [-0.2, -0.1]], rtol=1e-15)
     np.testing.assert_allclose(x[0], [0.5, 9.0], atol=1e-15)  # out and back in the same time
     assert heat == {} and imp["x_lo"] == 2.0 and imp["x_hi"] == -4.0
+
+
+def test_refused_wall_step_leaves_counters_and_generator_as_before(monkeypatch):
+    """A step refused by DSMCError (injected at the engine's phi check, after the flight) leaves the wall counters,
+    the generator state, the particles and the clocks as they were before it; the error checkpoint (the state then)
+    and the replica itself, going on, give the uninterrupted run bit for bit."""
+    import json
+
+    from dsmc.engine import DSMCError, SceneDSMC
+
+    scene = _scene(alpha=0.9, phi=0.04, closure="carnahan_starling", L=20.0, unit="sigma", cells=16, hi="specular",
+                   T_w=1.0, g=0.1, N=2000)
+    a = SceneDSMC(scene, 0)
+    for _ in range(20):
+        a.step()
+    rng20, e20 = a.rng.bit_generator.state, dict(a.walls.energy)
+    for _ in range(20):
+        a.step()
+    b = SceneDSMC(scene, 0)
+    for _ in range(20):
+        b.step()
+    before = (dict(b.walls.energy), dict(b.walls.impulse), b.rng.bit_generator.state, b.x.copy(), b.v.copy(),
+              b.step_count, b.collisions)
+
+    def refuse(n_cell, s1):
+        raise DSMCError("injected")
+
+    monkeypatch.setattr(b, "_smoothed", refuse)
+    with pytest.raises(DSMCError, match="injected"):
+        b.step()
+    monkeypatch.undo()
+    after = (b.walls.energy, b.walls.impulse, b.rng.bit_generator.state, b.x, b.v, b.step_count, b.collisions)
+    assert after[:3] == before[:3]
+    assert np.array_equal(after[3], before[3]) and np.array_equal(after[4], before[4]) and after[5:] == before[5:]
+    # the refused step did re-emit (so the check above could fail): the thermal base draws every step
+    b2 = SceneDSMC(scene, 0)
+    for _ in range(21):
+        b2.step()
+    assert b2.rng.bit_generator.state != rng20 and b2.walls.energy != e20
+    meta = json.loads(json.dumps(dict(b.state_meta(), scaled_time=b.s, time=b.time)))  # the error checkpoint
+    c = SceneDSMC(scene, 0, (b.state_arrays(), meta))
+    for sim in (b, c):
+        for _ in range(20):
+            sim.step()
+        assert np.array_equal(a.x, sim.x) and np.array_equal(a.v, sim.v)
+        assert a.walls.energy == sim.walls.energy and a.walls.impulse == sim.walls.impulse
+        assert a.rng.bit_generator.state == sim.rng.bit_generator.state
+
+
+def test_wall_hook_flight_and_padding_equal_the_reference_and_reuse_buffers():
+    """The hook's flight into reused buffers equals :func:`dsmc.walls.free_flight` on copies bit for bit (positions,
+    velocities, wall energy and impulse, generator state), also on a second call with other particles; the padded
+    Enskog arguments equal a fresh padding, ghost cells zero, with the same buffers from step to step."""
+    from granhydro.scene import load_scene
+
+    from dsmc.engine import SceneDSMC
+    from dsmc.walls import free_flight
+
+    scene = load_scene("heated_bed_2d.toml", ["dsmc.particles=4000", "dsmc.subcells=2"])
+    sim = SceneDSMC(scene, 0)
+    w = sim.walls
+    bufs = None
+    for k in range(3):
+        x = sim.x.copy()
+        v = sim.v.copy()
+        if k == 1:  # particles exactly on, and far beyond, the walls; a fast one bouncing more than once
+            x[0, :3] = (0.0, w.lengths[0], 0.5 * w.lengths[0])
+            v[0, :3] = (-3.0, 2.0, 40.0 / sim.last_dt)
+        x0, v0 = x.copy(), v.copy()
+        rng_a = np.random.default_rng(7 + k)
+        rng_b = np.random.default_rng(7 + k)
+        xn, vn, step = w.flight(x, v, sim.last_dt if k else 0.3, rng_a)
+        xr, vr, imp = x.copy(), v.copy(), {}
+        heat = free_flight(xr, vr, sim.last_dt if k else 0.3, w.lengths, w.sides, g=w.g, T_w=w.T_w, rng=rng_b,
+                           impulse=imp)
+        assert np.array_equal(xn, xr) and np.array_equal(vn, vr)
+        assert step.energy == heat and step.impulse == imp and heat and imp
+        assert rng_a.bit_generator.state == rng_b.bit_generator.state
+        assert np.array_equal(x, x0) and np.array_equal(v, v0)  # the inputs are not changed
+        if bufs is not None:
+            assert xn is bufs[0] and vn is bufs[1]
+        bufs = (xn, vn)
+        sim.step()
+    # the padded Enskog arguments against a fresh padding
+    g = sim.coll_grid
+    nc = g.ncells
+    rs = np.random.default_rng(3)
+    args = [sim.v, sim.x, rs.integers(0, 9, nc), rs.integers(0, 9, nc), sim._inv_dx, sim._shape, rs.random(nc), 0.5,
+            rs.random(nc), rs.random(nc), rs.random(nc), 0.1, 0.9, sim.parent, None, True]
+    for k in range(2):
+        out = w.enskog_args(*args)
+        for pos in (2, 3, 6, 8, 9, 10, 13):
+            ref = np.zeros(w.pad_ncells, dtype=np.asarray(args[pos]).dtype)
+            ref[w.pad_index] = args[pos]
+            assert np.array_equal(out[pos], ref) and out[pos].dtype == ref.dtype
+        assert np.array_equal(out[1], sim.x + w.shift) and tuple(out[5]) == tuple(w.pad_shape)
+        if k == 0:
+            first = out
+            args[6] = rs.random(nc)  # another step's chi: the same buffers, the new values
+        else:
+            assert all(out[p] is first[p] for p in (1, 2, 3, 6, 8, 9, 10, 13))

@@ -2,11 +2,12 @@
 
 :func:`available` says whether numba is importable (checked once per process), :func:`require`
 raises a clear error naming the parameter when it is not; ``kernel = "auto"`` falls back to the
-numpy reference path then.
+numpy reference path then.  :func:`kernel_meta` is what every DSMC output's metadata records of the
+compiler (``numba``: its version).
 """
 from __future__ import annotations
 
-__all__ = ["available", "numba_version", "require"]
+__all__ = ["available", "kernel_meta", "numba_version", "require"]
 
 _numba = None
 _import_error: str | None = None
@@ -31,7 +32,14 @@ def available() -> bool:
 
 
 def numba_version() -> str | None:
+    """The version of the importable numba (``None`` without one)."""
     return _numba.__version__ if available() else None
+
+
+def kernel_meta(kernel: str) -> dict:
+    """What a run's metadata records of its kernel beyond its name: ``{"numba": version}`` for the compiled one
+    (compiled results may depend on the compiler: a run says which built it), nothing for numpy."""
+    return {"numba": numba_version()} if kernel == "numba" else {}
 
 
 def require() -> None:

@@ -146,7 +146,7 @@ class SceneDSMC:
         self.homogeneous = d == 0
         self.log_scale = 0.0
         self.expected_collisions = 0.0  # 0D: Enskog-Maxwellian expected collisions per particle so far
-        self._tracked = None  # 0D: (internal T, max |v|^2), see _refresh_tracked
+        self._tracked = None  # 0D: the internal T, see _refresh_tracked
         self.omega_coef = float(collision_frequency(self.n_mean, 1.0, self.closure))  # 4 sqrt(pi) chi n
         if not particles:  # scales, grids and metadata only (what the combined outputs need)
             self.x = self.v = self.density = self.index = self.sampler = self._mode = None
@@ -276,7 +276,7 @@ class SceneDSMC:
     # --- the homogeneous scene's clock and rescaling -------------------------------------------
     #: rescale the internal velocities to T = 1 when their temperature falls below this
     RESCALE_BELOW = 0.7
-    #: 0D: steps between exact recomputations of the tracked temperature and speed bound
+    #: 0D: steps between exact recomputations of the tracked temperature
     REFRESH_EVERY = 10
 
     def internal_T(self) -> float:
@@ -295,7 +295,7 @@ class SceneDSMC:
         """
         if self._tracked is None or self.step_count % self.REFRESH_EVERY == 0:
             self._refresh_tracked()
-        T = self._tracked[0]
+        T = self._tracked
         self._T_start = T
         dt = self.cfg.step / (self.omega_coef * math.sqrt(T))
         return (self.step_count + 1) * self.ds, self.time + dt * math.exp(-self.log_scale), dt
@@ -309,7 +309,7 @@ class SceneDSMC:
         r = math.sqrt(T_s / T_e) if T_e > 0 else 1.0
         f = 1.0 if abs(r - 1.0) < 1e-12 else math.log(r) / (r - 1.0)
         self.expected_collisions += self.omega_coef * math.sqrt(T_s) * dt * f
-        self._tracked = (T_e, max(self._tracked[1], st.max_speed2))
+        self._tracked = T_e
         if T_e < self.RESCALE_BELOW:
             v = self.v
             v -= v.mean(axis=1, keepdims=True)
@@ -319,12 +319,12 @@ class SceneDSMC:
             self._refresh_tracked()
 
     def _refresh_tracked(self) -> None:
-        """0D: the exact internal temperature and the largest squared speed, from the particles (one pass).
-        Between refreshes (every :attr:`REFRESH_EVERY` steps and at each rescaling) they are tracked: T by
-        the energy each step loses, the speed bound by the fastest particle a collision made."""
+        """0D: the exact internal temperature, from the particles (one pass).  Between refreshes (every
+        :attr:`REFRESH_EVERY` steps and at each rescaling) it is tracked by the energy each step loses.
+        (The compiled 0D stage bounds the speeds itself, per group: no speed bound is tracked.)"""
         v = self.v
         sp2 = v[0] * v[0] + v[1] * v[1] + v[2] * v[2]
-        self._tracked = (float(sp2.sum()) / (3.0 * self.N), float(sp2.max()))
+        self._tracked = float(sp2.sum()) / (3.0 * self.N)
 
     def physical_velocities(self) -> np.ndarray:
         """The physical velocities (``v`` itself except in a rescaled homogeneous scene)."""
@@ -553,7 +553,7 @@ class SceneDSMC:
                 "omega_max": self.omega_max, "kept_fraction": self.kept_fraction,
                 "sampler_k": self.sampler.k, "sampler_expected": self.sampler.expected,
                 "log_scale": self.log_scale, "expected_collisions": self.expected_collisions,
-                "subcells": self.subcells, "tracked": None if self._tracked is None else list(self._tracked),
+                "subcells": self.subcells, "tracked": self._tracked,
                 **({"walls": self.walls.state()} if self.walls is not None else {})}
 
     def _state_from(self, arrays: dict, meta: dict):
@@ -584,8 +584,8 @@ class SceneDSMC:
         self.kept_fraction = float(meta["kept_fraction"])
         self.log_scale = float(meta.get("log_scale", 0.0))
         self.expected_collisions = float(meta.get("expected_collisions", 0.0))
-        tr = meta.get("tracked")
-        self._tracked = None if tr is None else (float(tr[0]), float(tr[1]))
+        tr = meta.get("tracked")  # the tracked 0D temperature (older checkpoints: [T, max |v|^2], the bound unused)
+        self._tracked = None if tr is None else float(tr[0] if isinstance(tr, (list, tuple)) else tr)
         if self.walls is not None:
             self.walls.restore(meta.get("walls"))
         x = np.array(arrays["x"], dtype=float, order="C") if d else None
@@ -603,21 +603,41 @@ class SceneDSMC:
         self.sampler.k = int(meta["sampler_k"])
         self.sampler.expected = int(meta["sampler_expected"])
 
+    def record_subcells_used(self, lo: int, hi: int) -> None:
+        """Automatic cells: the range of subdivisions a run used (its rows' ``subcells``), for :meth:`meta`."""
+        self._subcells_used = (int(lo), int(hi))
+
+    def _cells_meta(self) -> dict:
+        """``subcells`` and ``collision_cells`` of :meth:`meta`: the values, or with automatic cells ``"auto"`` and
+        ``subcells_used``: the range of a finished run (:meth:`record_subcells_used`), else the current one."""
+        if not self.adaptive:
+            return {"subcells": self.subcells, "collision_cells": self.coll_grid.ncells}
+        used = getattr(self, "_subcells_used", None)
+        if used is None:
+            text = f"{self.subcells} at step {self.step_count}"
+        else:
+            text = str(used[0]) if used[0] == used[1] else f"{used[0]}-{used[1]}"
+        return {"subcells": "auto", "subcells_used": f"{text} (automatic cells, dsmc.cellsize; per row: the column subcells)",
+                "collision_cells": f"{self.out_grid.ncells} x subcells^{self.out_grid.dimension}"}
+
     def resolved_toml(self) -> str:
         return scene_to_toml(self.scene, header="resolved scene of a dsmc run (every key, defaults filled in)")
 
     def meta(self) -> dict:
         from granhydro.output import run_metadata
 
+        from .compiled import kernel_meta as compiled_meta
+
         c = self.cfg
         out = run_metadata(
             self.alpha, self.scene.material.phi, self.closure, T0=self.T0, transport=self.hcs.transport, code_run="dsmc",
-            scheme=self.scheme.value, kernel=self.kernel.value, particles=self.N, replicas=c.replicas, subcells=self.subcells,
+            scheme=self.scheme.value, kernel=self.kernel.value, particles=self.N, replicas=c.replicas,
             step_mean_free_times=c.step, window_s=c.window, chi_density=f"smoothed midpoint cell, chi_relax = {c.chi_relax}",
-            cells=self.out_grid.ncells, collision_cells=self.coll_grid.ncells,
+            cells=self.out_grid.ncells, **self._cells_meta(),
             box_sigma=" x ".join(f"{L:.6g}" for L in self.out_grid.lengths) or "homogeneous",
             time_unit="time: physical t (code units); scaled_time: s with ds = nu_H dt (Haff reference)",
         )
+        out.update(compiled_meta(self.kernel.value))
         if self.walls is not None:
             out.update(self.walls.meta())
         return out

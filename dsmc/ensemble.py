@@ -146,10 +146,12 @@ def run_scene(scene: Scene, out: str | Path | None, *, force: bool = False, prog
     R = int(scene.dsmc.replicas if replicas is None else replicas)
     if R < 1:
         raise ValueError(f"replicas = {R} is outside the valid range replicas >= 1")
-    if R != scene.dsmc.replicas:
+    if R != scene.dsmc.replicas:  # the [dsmc] section is the scene's extension table (Scene.dsmc reads it)
         from dataclasses import replace
 
-        scene = replace(scene, dsmc=replace(scene.dsmc, replicas=R))
+        ext = dict(scene.extensions)
+        ext["dsmc"] = {**ext.get("dsmc", {}), "replicas": R}
+        scene = replace(scene, extensions=ext)
     from .cellsize import resolve_subcells
 
     resolve_subcells(scene, warn=True)  # a coarse collision cell: one warning with the expected bias
@@ -197,6 +199,10 @@ def run_scene(scene: Scene, out: str | Path | None, *, force: bool = False, prog
         "rows": [r["rows"] for r in results],
         "replica_windows": [r["windows"] for r in results],  # per replica, as run (granhydro compare of clusters)
     }
+    subs = [int(row["subcells"]) for rows in summary["rows"] for row in rows if "subcells" in row]
+    if subs:  # automatic cells: the combined outputs record the range the replicas used, not the start's
+        summary["subcells_used"] = (min(subs), max(subs))
+        meta_sim.record_subcells_used(*summary["subcells_used"])
     summary["collisions_per_s"] = summary["collisions"] / summary["wall_time_s"] if summary["wall_time_s"] > 0 else float("nan")
     summary["collisions_per_particle"] = float(np.mean([r["collisions_per_particle"] for r in results]))
     windows = combine_windows([r["windows"] for r in results]) if R > 1 else [

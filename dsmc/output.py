@@ -29,6 +29,8 @@ FILES = {
 
 
 def metadata(sim: HCSRun, stats: HCSStatistics | None = None) -> dict:
+    from .compiled import kernel_meta
+
     cfg = sim.config
     extra = {
         "scene": "homogeneous cooling state: the 0D scene of the DSMC engine (no grid)",
@@ -38,6 +40,7 @@ def metadata(sim: HCSRun, stats: HCSStatistics | None = None) -> dict:
         "init": cfg.init.value,
         "scheme": sim.engine.scheme.value,
         "kernel": sim.kernel.value,
+        **kernel_meta(sim.kernel.value),
         "chi": cfg.chi,
         "time": "physical time t in sigma*sqrt(m/T0), T0 = 1",
         "T": "granular temperature in units of T0",

@@ -231,6 +231,24 @@ def test_state_roundtrip_continues_identically():
     np.testing.assert_array_equal(a.histograms(), b.histograms())
 
 
+def test_checkpoint_of_the_tracked_temperature_old_and_new_format():
+    """The 0D checkpoint keeps only the tracked internal temperature (``tracked``: a number); a checkpoint of the
+    earlier format (``[T, max |v|^2]``, the speed bound never read) loads and continues bit for bit the same."""
+    cfg = HCSConfig(alpha=0.7, particles=1000, seed=9)
+    a = HCSRun(cfg)
+    a.run(3.0)
+    arrays, meta = a.state()
+    meta.update(step=a.steps, time=a.engine.time, scaled_time=a.engine.s)
+    assert a.steps % a.engine.REFRESH_EVERY and isinstance(meta["tracked"], float)  # between refreshes: it matters
+    old = dict(meta, tracked=[meta["tracked"], 123.0])
+    b, c = HCSRun(cfg, (arrays, meta)), HCSRun(cfg, (arrays, old))
+    for sim in (a, b, c):
+        sim.run(8.0)
+    for sim in (b, c):
+        np.testing.assert_array_equal(a.engine.v, sim.engine.v)
+        assert a.engine.time == sim.engine.time and a.engine.log_scale == sim.engine.log_scale
+
+
 def test_long_run_rescales_without_underflow():
     sim = HCSRun(HCSConfig(alpha=0.3, particles=200, step=1.0, seed=1))
     sim.run(2600.0)  # physical T ~ exp(-0.30 * 2600), far below the smallest double

@@ -88,3 +88,9 @@ def test_cli_records_kernel(kernel, tmp_path):
     assert meta["kernel"] == kernel
     summ = json.loads((out / "hcs_summary.json").read_text())
     assert summ["metadata"]["kernel"] == kernel and summ["config"]["kernel"] == kernel
+    if kernel == "numba":  # the compiler's version is recorded with the compiled kernel (and only there)
+        import numba
+
+        assert meta["numba"] == summ["metadata"]["numba"] == numba.__version__
+    else:
+        assert "numba" not in meta and "numba" not in summ["metadata"]

@@ -146,3 +146,34 @@ def test_restart_across_a_regrid_is_bit_for_bit(kernel):
         np.testing.assert_array_equal(sim.v, ref.v)
         np.testing.assert_array_equal(sim.density.n_bar, ref.density.n_bar)
         assert sim.collisions == ref.collisions and sim.subcells == ref.subcells
+
+
+def test_combined_metadata_records_the_automatic_cells_used(tmp_path):
+    """With automatic cells the combined (replica) outputs record ``subcells = "auto"`` and the range the replicas
+    used (here a heat mode of amplitude 0.3: the densest cell asks for more cells than the mean density's choice from
+    the first step on), equal to the rows' ``subcells`` column, not the mean density's starting choice; a replica's
+    own header (written at its start) says "auto" and the start's."""
+    import warnings
+
+    from dsmc.cellsize import resolve_subcells
+    from dsmc.ensemble import run_scene
+    from granhydro.output import read_csv
+    from granhydro.scene import load_scene
+
+    scene = load_scene("heat_mode_1d.toml", ["initial.amplitude=0.3", "dsmc.particles=20000", "stop.scaled_time=0.5"])
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        start = resolve_subcells(scene, warn=False)
+        summary = run_scene(scene, tmp_path / "run", replicas=3, force=True)
+    cols, meta = read_csv(tmp_path / "run" / "diagnostics.csv")
+    used = sorted({int(round(s)) for s in cols["subcells"]})
+    assert used[-1] > start  # the run's cells are not the start's: the check below can fail
+    lo, hi = summary["subcells_used"]
+    assert (lo, hi) == (used[0], used[-1])
+    assert meta["subcells"] == "auto" and meta["subcells_used"].startswith(f"{lo} " if lo == hi else f"{lo}-{hi} ")
+    _, rmeta = read_csv(tmp_path / "run" / "replica_000" / "diagnostics.csv")  # a replica's header: its start
+    assert rmeta["subcells"] == "auto" and rmeta["subcells_used"].startswith(f"{start} at step 0 ")
+    if compiled.available() and summary["kernel"] == "numba":  # the compiler that built the kernel
+        import numba
+
+        assert meta["numba"] == numba.__version__

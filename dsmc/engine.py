@@ -631,6 +631,7 @@ class SceneDSMC:
         c = self.cfg
         out = run_metadata(
             self.alpha, self.scene.material.phi, self.closure, T0=self.T0, transport=self.hcs.transport, code_run="dsmc",
+            hcs_cooling=self.walls is None,
             scheme=self.scheme.value, kernel=self.kernel.value, particles=self.N, replicas=c.replicas,
             step_mean_free_times=c.step, window_s=c.window, chi_density=f"smoothed midpoint cell, chi_relax = {c.chi_relax}",
             cells=self.out_grid.ncells, **self._cells_meta(),

@@ -101,6 +101,26 @@ def test_compare_heated_plates_smoke(tmp_path, capsys):
     assert np.all(np.isfinite(np.asarray(cols["T_dsmc_stderr"], float)))
     assert "T_jump_x_lo" in meta and float(meta["alpha"]) == 0.9
     assert (out / "compare_walls.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    # a wall run is not a freely cooling gas: no HCS cooling rate or Haff time in its headers (compare and DSMC)
+    _, dmeta = read_csv(out / "dsmc" / "diagnostics.csv")
+    for m in (meta, dmeta):
+        assert "zeta_star" not in m and "t0_haff" not in m and "nu0" in m
+
+
+def test_compare_wall_cells_are_next_to_the_thermal_and_no_slip_walls_only():
+    """The wall cells of the printed comparison: the cells next to a thermal or no-slip wall, never the cell under a
+    specular wall (a mirror: no wall layer); the bulk is more than l from both walls."""
+    from granhydro.scene import WallKind
+    from granhydro.walls.compare import profile_regions
+
+    x = (np.arange(10) + 0.5) * 2.0  # cell centres on [0, 20]
+    bulk, wall = profile_regions(x, 20.0, 3.0, (WallKind.THERMAL, WallKind.SPECULAR))  # the heated bed's floor and lid
+    assert wall.tolist() == [True] + [False] * 9
+    assert bulk.tolist() == [False, False] + [True] * 6 + [False, False]
+    _, wall = profile_regions(x, 20.0, 3.0, (WallKind.NO_SLIP, WallKind.THERMAL))
+    assert wall.tolist() == [True] + [False] * 8 + [True]
+    _, wall = profile_regions(x, 20.0, 3.0, ("specular", "specular"))
+    assert not wall.any()
 
 
 def test_2d_heated_bed_case_builds_and_runs_at_both_levels():

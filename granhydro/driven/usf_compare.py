@@ -169,7 +169,8 @@ def run_usf_compare(scene, args) -> int:
         table[lv] = [cols[lv][q] for q in QUANTITIES]
     table["dsmc_stderr"] = [D[q][1] for q in QUANTITIES]
     table["navier_stokes_theory"] = [_steady_row(ns_th, (drive.shear_rate / ns_th.a_star) ** 2)[q] for q in QUANTITIES]
-    meta = run_metadata(m.alpha, m.phi, m.closure_obj, T0=m.T0, scene="uniform_shear", shear_rate_star0=drive.shear_rate,
+    meta = run_metadata(m.alpha, m.phi, m.closure_obj, T0=m.T0, hcs_cooling=False, scene="uniform_shear",
+                        shear_rate_star0=drive.shear_rate,
                         replicas=replicas, particles=cfg.particles, scheme="enskog" if cfg.enskog else "boltzmann",
                         s_end=s_end, steady_average="s >= " + f"{s_start:g}",
                         units="m = sigma = k_B = 1; s = nu(n, T0) t; a* = a / nu(n, T); P* = P / (n T); nu of the "

@@ -9,12 +9,14 @@ UNITS = "code units m = sigma = k_B = 1; temperature in an energy unit eps (T0 g
 
 
 def run_metadata(alpha: float, phi: float, closure: Any, *, T0: float = 1.0, transport: Any = None,
-                 **extra: Any) -> dict[str, Any]:
+                 hcs_cooling: bool = True, **extra: Any) -> dict[str, Any]:
     """The metadata every granhydro/dsmc output records (a flat JSON-able dict).
 
     Includes alpha, phi, the closure name, the transport set (default kinetic_model), the units and
     the HCS scales at t = 0 (of that set):
     the length unit ``l`` (in sigma), ``nu0``, ``zeta_star`` and the Haff time ``t0``.
+    ``hcs_cooling=False`` (a scene with walls or a drive, not a freely cooling gas): without the HCS
+    cooling rate ``zeta_star`` and the Haff time ``t0_haff``, which mean nothing there.
     """
     from .. import __version__
     from ..hcs import HCS
@@ -35,5 +37,7 @@ def run_metadata(alpha: float, phi: float, closure: Any, *, T0: float = 1.0, tra
         "zeta_star": float(h.zeta_star),
         "t0_haff": float(h.t0) if math.isfinite(h.t0) else "inf",
     }
+    if not hcs_cooling:
+        del meta["zeta_star"], meta["t0_haff"]
     meta.update(extra)
     return meta

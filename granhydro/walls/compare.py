@@ -10,7 +10,8 @@ window's sub-blocks, an underestimate).  In 2D the profiles are averaged along t
 Outputs: ``OUT/compare_walls.csv`` (per cell along the wall normal: hydro n, T; DSMC n, T with
 standard errors; the differences in standard errors), ``OUT/compare_walls.png``, and a printed
 summary: the largest difference in the bulk (cells more than one mean free path ``l`` from every
-wall) and in the wall cells, in standard errors and relative; the measured temperature jump at
+wall) and in the wall cells (the cells next to the thermal and no-slip walls, :func:`profile_regions`),
+in standard errors and relative; the measured temperature jump at
 each thermal wall (the DSMC's ``T`` extrapolated to the wall by a weighted quadratic fit of the
 ``JUMP_CELLS`` nearest cells, minus ``T_w``; the hydro model has none, docs/walls.md); the wall
 heat input and the collisional dissipation per unit wall area (DSMC: rates over the window from
@@ -23,7 +24,7 @@ from pathlib import Path
 
 import numpy as np
 
-__all__ = ["compare_walls", "wall_profiles", "temperature_jump", "JUMP_CELLS"]
+__all__ = ["compare_walls", "wall_profiles", "profile_regions", "temperature_jump", "JUMP_CELLS"]
 
 JUMP_CELLS = 4  #: cells next to a wall fitted (quadratic) to extrapolate the DSMC temperature to the wall
 
@@ -56,6 +57,20 @@ def wall_profiles(hsnap, dsnap, axis: int):
         m = max(1, int(np.prod([s for b, s in enumerate(dsnap.shape) if b != axis])))
         out[f"{k}_dsmc_stderr"] = _profile(np.asarray(dsnap.cell_data[f"{k}_stderr"]) ** 2, axis, d) ** 0.5 / math.sqrt(m)
     return out
+
+
+def profile_regions(x, L: float, l: float, kinds) -> tuple[np.ndarray, np.ndarray]:
+    """``(bulk, wall cells)`` masks of the cell centres ``x`` on ``[0, L]`` along the wall normal: the bulk is
+    more than ``l`` from both walls; the wall cells are the first and last cells, each only when its wall is
+    not specular (a specular wall is a mirror: no wall layer, so its cell is not a wall cell).  ``kinds``:
+    the ``(lo, hi)`` wall kinds of the axis."""
+    x = np.asarray(x, dtype=float)
+    bulk = (x > l) & (x < L - l)
+    at_wall = np.zeros_like(bulk)
+    for end, kind in zip((0, -1), kinds):
+        if getattr(kind, "value", kind) != "specular":
+            at_wall[end] = True
+    return bulk, at_wall
 
 
 def temperature_jump(x, T, se, wall: float, T_w: float, cells: int = JUMP_CELLS):
@@ -142,9 +157,7 @@ def compare_walls(scene, out: Path, progress: bool) -> int:
         for k in ("n", "T"):
             table[f"{k}{suf}_diff_in_stderr"] = (P[f"{k}_dsmc"] - P[f"{k}_hydro{suf}"]) / P[f"{k}_dsmc_stderr"]
             table[f"{k}{suf}_rel_diff"] = P[f"{k}_dsmc"] / P[f"{k}_hydro{suf}"] - 1.0
-    bulk = (x > l) & (x < L - l)
-    at_wall = np.zeros_like(bulk)
-    at_wall[[0, -1]] = True
+    bulk, at_wall = profile_regions(x, L, l, walls.kinds(axis))
     lines = []
     for label, suf in models:
         for k in ("n", "T"):
@@ -183,7 +196,8 @@ def compare_walls(scene, out: Path, progress: bool) -> int:
                  f"(dsmc rates over s in [{s_from:.4g}, {float(ds.scaled_time):.4g}])")
     lines.append(f"hydro steady residual at the end: {sim.steady_residual():.3g}")
     R = int(dsum["replicas"])
-    meta = run_metadata(sim.alpha, scene.material.phi, sim.closure, T0=sim.T_ref, transport=sim.transport, replicas=R,
+    meta = run_metadata(sim.alpha, scene.material.phi, sim.closure, T0=sim.T_ref, transport=sim.transport, hcs_cooling=False,
+                        replicas=R,
                         particles=dsum["particles"], scheme=dsum["scheme"], T_w=walls.T_w, gravity=walls.gravity,
                         walls=" ".join(f"{s}={getattr(walls, s).value}" for s in ("x_lo", "x_hi", "y_lo", "y_hi")),
                         profile_axis="xy"[axis], l_sigma=l, dsmc_window_s=window,

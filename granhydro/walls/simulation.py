@@ -132,7 +132,8 @@ class WallSimulation(FixedClock, Simulation):
         g = self.grid.to_grid
         cd = {"n": g(f["n"]), "phi": g(phi_from_n(f["n"])), "T": g(f["T"]), "theta": g(f["theta"]),
               "U": np.moveaxis(g(f["U"]), 0, -1), "p": g(f["p"])}
-        meta = run_metadata(self.alpha, self.scene.material.phi, self.closure, T0=self.T_ref, variables="physical",
+        meta = run_metadata(self.alpha, self.scene.material.phi, self.closure, T0=self.T_ref, hcs_cooling=False,
+                            variables="physical",
                             step=self.step, time=self.physical_time, scaled_time=self.scaled_time, T_H=self.T_ref,
                             T_w=self.walls.T_w, gravity=self.walls.gravity, gravity_axis=self.walls.gravity_axis,
                             walls=" ".join(f"{s}={getattr(self.walls, s).value}" for s in ("x_lo", "x_hi", "y_lo", "y_hi")),

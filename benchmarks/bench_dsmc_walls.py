@@ -8,8 +8,8 @@ on a shared machine far closer to an idle machine's time than the wall clock):
 * ``step``: the whole engine step;
 * ``flight``: :meth:`dsmc.walls.DSMCWalls.flight` (ballistic flight with gravity and walls);
 * ``enskog_args``: :meth:`dsmc.walls.DSMCWalls.enskog_args` (the ghost-padded collision grid);
-* the hook's share of the step, and the bytes the hook allocates per step (``tracemalloc`` peak over one
-  call of each, a separate untimed pass).
+* the hook's share of the step, and the bytes the hook allocates per step (``tracemalloc`` peak over a
+  call of each, the median over 5 steps of a separate untimed pass).
 
 To compare two versions of the code, run this script once per checkout in one shell command, alternating
 (``A B A B``), and take the same-run ratios (absolute times on a loaded machine are not comparable):
@@ -51,9 +51,10 @@ def main():
 
     for _ in range(a.warm):
         sim.step()
-    # bytes the hook allocates in one step (tracemalloc sees numpy's buffers), untimed
+    # bytes the hook allocates per step (tracemalloc sees numpy's buffers; peak over each call), untimed: the median
+    # over 5 steps (a step that regrids the automatic cells also rebuilds the padded buffers)
     tracemalloc.start()
-    peaks = {}
+    peaks = {name: [] for name in spent}
     for name in spent:
         fn = getattr(w, name)
 
@@ -61,13 +62,15 @@ def main():
             tracemalloc.reset_peak()
             base = tracemalloc.get_traced_memory()[0]
             out = _fn(*args, **kw)
-            peaks[_name] = tracemalloc.get_traced_memory()[1] - base
+            peaks[_name].append(tracemalloc.get_traced_memory()[1] - base)
             return out
         setattr(w, name, traced)
-    sim.step()
+    for _ in range(5):
+        sim.step()
     for name in spent:
         delattr(w, name)
     tracemalloc.stop()
+    peaks = {name: sorted(p)[len(p) // 2] for name, p in peaks.items()}
     for name in spent:
         setattr(w, name, timed(name, getattr(w, name)))
     t0 = time.process_time()

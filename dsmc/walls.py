@@ -272,6 +272,8 @@ class DSMCWalls:
             stride_p *= int(self.pad_shape[a])
         self.pad_index = flat
         self.pad_ncells = int(np.prod(self.pad_shape))
+        # the same placement as a strided view (flat index: axis 0 fastest, i.e. Fortran order): no temporaries
+        self._inner = tuple(slice(G, G + n) for G, n in zip(self.ghost, key))
         self._padded = {}
         self._pad_key = key
 
@@ -338,7 +340,7 @@ class DSMCWalls:
         out = self._padded.get(name)
         if out is None or out.dtype != a.dtype:
             out = self._padded[name] = np.zeros(self.pad_ncells, dtype=a.dtype)
-        out[self.pad_index] = a
+        out.reshape(tuple(self.pad_shape), order="F")[self._inner] = a.reshape(self._pad_key, order="F")
         return out
 
     def enskog_args(self, v, x, start, count, inv_dx, shape, chi_cell, w_coll, bound, chi_nb, vmax_cell, dt, alpha,

@@ -161,6 +161,10 @@ def test_cluster_compare_end_to_end(tmp_path, monkeypatch, capsys):
     assert float(meta["alpha"]) == 0.9 and float(meta["phi"]) == 0.1 and meta["closure"] == "carnahan_starling"
     assert meta["transport"] == "enskog" and "sigma" in meta["units"] and int(meta["replicas"]) == 3
     assert int(meta["particles"]) == 3000 and "initial particles" in meta["initial_noise"]
+    _, dmeta = read_csv(out / "dsmc" / "diagnostics.csv")  # the collision cells the DSMC replicas used
+    drows, _ = read_csv(out / "dsmc" / "replica_000" / "diagnostics.csv")
+    assert dmeta["subcells"] == "auto" and dmeta["subcells_used"].split()[0] in meta["collision_cells"]
+    assert str(int(round(float(drows["subcells"][-1])))) in dmeta["subcells_used"].split()[0].split("-")
     from granhydro.scene import load_scene
 
     lin = load_scene(str(case)).linear()

@@ -135,7 +135,7 @@ def run_cluster_compare(scene: Scene, out: Path, settings: ClusterCompareSetting
     drows, dsum, dsnaps = run_dsmc_replicas(scene, out / "dsmc", coarse, progress=progress)
     res = analyse(scene, settings, hrows, drows)
     res.update(hydro_summaries=hsums, dsmc_summary=dsum, hydro_snapshots=hsnaps, dsmc_snapshots=dsnaps,
-               dsmc_scheme=dsum["scheme"], dsmc_kernel=dsum["kernel"])
+               dsmc_scheme=dsum["scheme"], dsmc_kernel=dsum["kernel"], dsmc_subcells_used=dsum.get("subcells_used"))
     write_report(out, res)
     return res
 

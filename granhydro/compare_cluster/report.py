@@ -47,9 +47,21 @@ def metadata(res) -> dict:
         initial_noise="hydro twin r starts from the cell sums of DSMC replica r's initial particles",
         dsmc_scheme=res.get("dsmc_scheme", ""), dsmc_kernel=res.get("dsmc_kernel", ""),
         collision_cell_over_l=res["cell"]["cell_over_l"], expected_viscosity_bias=res["cell"]["viscosity_bias"],
+        collision_cells=_cells_text(res),
         linear_theory_cell_viscosity="shear rate with the viscosity raised by expected_viscosity_bias "
                                      "(the DSMC's collision cells, docs/accuracy.md)",
     )
+
+
+def _cells_text(res) -> str:
+    """The DSMC's collision cells: the subdivision at the mean density (what ``collision_cell_over_l`` is of) and,
+    for a finished run, the range its replicas used (automatic cells may refine where the density rises)."""
+    c = res["cell"]
+    used = res.get("dsmc_subcells_used")
+    text = f"subcells {c['subcells']} at the mean density"
+    if used is not None:
+        text += f"; used {used[0]}" + ("" if used[0] == used[1] else f"-{used[1]}") + " (the DSMC rows' subcells)"
+    return text
 
 
 def quantity_rows(res):

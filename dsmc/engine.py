@@ -624,14 +624,14 @@ class SceneDSMC:
         return scene_to_toml(self.scene, header="resolved scene of a dsmc run (every key, defaults filled in)")
 
     def meta(self) -> dict:
-        from granhydro.output import run_metadata
+        from granhydro.output import cools_freely, run_metadata
 
         from .compiled import kernel_meta as compiled_meta
 
         c = self.cfg
         out = run_metadata(
             self.alpha, self.scene.material.phi, self.closure, T0=self.T0, transport=self.hcs.transport, code_run="dsmc",
-            hcs_cooling=self.walls is None,
+            hcs_cooling=cools_freely(self.scene),
             scheme=self.scheme.value, kernel=self.kernel.value, particles=self.N, replicas=c.replicas,
             step_mean_free_times=c.step, window_s=c.window, chi_density=f"smoothed midpoint cell, chi_relax = {c.chi_relax}",
             cells=self.out_grid.ncells, **self._cells_meta(),

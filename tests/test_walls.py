@@ -288,6 +288,12 @@ def test_granhydro_run_writes_wall_diagnostics_and_vtk(tmp_path, capsys):
     vtr = sorted(out.glob("*.vtr"))
     grid = pyvista.read(vtr[-1])
     assert grid.n_cells == 12 and "T" in grid.cell_data
+    # a wall run is not a freely cooling gas: no HCS cooling rate or Haff time in its metadata
+    from granhydro.output import read_csv
+
+    _, meta = read_csv(out / "diagnostics.csv")
+    assert "zeta_star" not in meta and "t0_haff" not in meta and "nu0" in meta
+    assert "zeta_star" not in grid.field_data and "t0_haff" not in grid.field_data
     # restart continues the same run
     rc = main(["run", "--restart", "--out", str(out), "--no-progress"])
     assert rc == 0, capsys.readouterr().err

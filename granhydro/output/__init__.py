@@ -9,11 +9,11 @@ temporary name in the destination folder and renamed into place, so an
 interrupted run never leaves a half-written file behind.
 """
 from .atomic import atomic_path, atomic_write_text
-from .meta import UNITS, run_metadata
+from .meta import UNITS, cools_freely, run_metadata
 from .snapshot import Snapshot
 from .table import read_csv, write_csv
 
-__all__ = ["atomic_path", "atomic_write_text", "UNITS", "run_metadata", "read_csv", "write_csv", "Snapshot"]
+__all__ = ["atomic_path", "atomic_write_text", "UNITS", "cools_freely", "run_metadata", "read_csv", "write_csv", "Snapshot"]
 
 # VTK (pyvista) is imported only when a VTK file is written, so these imports stay cheap.
 from .checkpoint import (  # noqa: E402

@@ -41,3 +41,10 @@ def run_metadata(alpha: float, phi: float, closure: Any, *, T0: float = 1.0, tra
         del meta["zeta_star"], meta["t0_haff"]
     meta.update(extra)
     return meta
+
+
+def cools_freely(scene: Any) -> bool:
+    """Whether a scene's gas cools freely (no ``[walls]``, no ``[drive]``): only then do the HCS cooling rate
+    ``zeta_star`` and Haff's time ``t0_haff`` belong in its metadata (``run_metadata(hcs_cooling=...)``)."""
+    ext = getattr(scene, "extensions", {}) or {}
+    return "walls" not in ext and "drive" not in ext

@@ -42,13 +42,14 @@ class RunWriter(RunOutput):
         super().__init__(sim, Writers(ws), out, restart=restart)
 
     def meta(self):
+        from ..output import cools_freely
         from .initial import linear_rate
 
         s = self.sim
         rate = linear_rate(s)
         extra = {} if rate is None else {"mode_growth_rate": rate, "mode_growth_rate_source": "granhydro.stability.LinearHCS"}
         return run_metadata(s.alpha, s.scene.material.phi, s.closure, T0=s.T_ref, transport=s.transport,
-                            variables=s.scene.numerics.variables.value, cells=s.box.ncells,
+                            hcs_cooling=cools_freely(s.scene), variables=s.scene.numerics.variables.value, cells=s.box.ncells,
                             box_sigma=" x ".join(f"{L:.6g}" for L in s.box.lengths) or "homogeneous",
                             time_unit="time: physical t (code units); scaled_time: s with ds = nu_H dt", **extra)
 

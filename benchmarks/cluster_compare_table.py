@@ -27,23 +27,26 @@ def main(root, figdir=None):
             from granhydro.compare_cluster.report import mode_figure
 
             mode_figure(Path(figdir) / f"compare_clusters_N{res['particles']}.png", res)
-    print("| N | R | cell/l | fit window s | shear: DSMC | DSMC - theory | DSMC - theory at cell viscosity | hydro twins "
-          "| heat: DSMC | DSMC - theory | hydro twins | s_2: DSMC | hydro twins | paired DSMC - hydro |")
+    # the columns of the table in docs/clusters.md (replicas per row: printed below it)
+    print("| N | cell/l | fit window s | shear: DSMC | DSMC - theory | DSMC - theory at cell viscosity | hydro twins "
+          "| paired DSMC - hydro | heat: DSMC | DSMC - theory | hydro twins | s_2: DSMC | hydro twins | paired DSMC - hydro |")
     print("|---|---|---|---|---|---|---|---|---|---|---|---|---|---|")
 
-    def pm(x, e, f):
-        return f"{x:{f}} +- {e:{f}}"
+    def pm(x, e, f, sign=""):
+        return f"{x:{sign}{f}} +- {e:{f}}"
 
     for res, r in rows:
         sh, de, db = r["shear_rate"], r["density_rate"], r["doubling_time"]
-        print(f"| {res['particles']} | {res['replicas']} | {res['cell']['cell_over_l']:.2f} | "
+        print(f"| {res['particles']} | {res['cell']['cell_over_l']:.2f} | "
               f"{res['settings'].s_from:.1f}-{res['s_lin']:.1f} | {pm(sh['dsmc'], sh['dsmc_stderr'], '.5f')} | "
               f"{100 * sh['dsmc_vs_theory_rel']:+.1f} % ({sh['dsmc_vs_theory_se']:+.1f} se) | "
               f"{sh['dsmc_vs_theory_cell_se']:+.1f} se | {pm(sh['hydro'], sh['hydro_stderr'], '.5f')} | "
+              f"{pm(sh['paired_diff'], sh['paired_diff_stderr'], '.4f', '+')} | "
               f"{pm(de['dsmc'], de['dsmc_stderr'], '.4f')} | {100 * de['dsmc_vs_theory_rel']:+.0f} % "
               f"({de['dsmc_vs_theory_se']:+.1f} se) | {pm(de['hydro'], de['hydro_stderr'], '.4f')} | "
               f"{pm(db['dsmc'], db['dsmc_stderr'], '.1f')} | {pm(db['hydro'], db['hydro_stderr'], '.1f')} | "
-              f"{pm(db['paired_diff'], db['paired_diff_stderr'], '.1f')} ({db['paired_diff'] / db['paired_diff_stderr']:+.1f} se) |")
+              f"{pm(db['paired_diff'], db['paired_diff_stderr'], '.1f', '+')} ({db['paired_diff'] / db['paired_diff_stderr']:+.1f} se) |")
+    print("replicas: " + ", ".join(f"{res['replicas']} (N = {res['particles']})" for res, _ in rows))
 
 
 if __name__ == "__main__":

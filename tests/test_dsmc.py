@@ -236,7 +236,7 @@ def test_checkpoint_of_the_tracked_temperature_old_and_new_format():
     earlier format (``[T, max |v|^2]``, the speed bound never read) loads and continues bit for bit the same."""
     cfg = HCSConfig(alpha=0.7, particles=1000, seed=9)
     a = HCSRun(cfg)
-    a.run(3.0)
+    a.run(3.25)
     arrays, meta = a.state()
     meta.update(step=a.steps, time=a.engine.time, scaled_time=a.engine.s)
     assert a.steps % a.engine.REFRESH_EVERY and isinstance(meta["tracked"], float)  # between refreshes: it matters

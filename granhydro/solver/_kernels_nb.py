@@ -16,6 +16,7 @@ import numba
 import numpy as np
 from numba import njit, prange
 
+from .. import closures as _closures
 from ..transport import get_transport
 
 #: The bound per-cell coefficient function: the default transport set's ``arith``, compiled.
@@ -222,266 +223,330 @@ def _rhs_py(Q, chi, g, plus, minus, dx, comps, alpha, gamma, beta, transfer, coo
 
 # ---------------------------------------------------------------------------------------------
 # the specialised central kernels: 2D and 3D structured grids, every resolved velocity component
-# carried, central convection (the cluster scenes' case).  Rows of x-cells (x fastest, FiPy's
-# order) are the threaded unit; the face code is one inlined function called with its axis as a
-# literal, so that LLVM folds the axis tests and unrolls the component loops; no per-stage
-# temporaries (W, U, CG, F are preallocated by the caller); multiplications by 1/dx and 1/(2 dx)
-# instead of divisions (equal to the numpy path to round-off, 1e-12 relative after 100 steps:
-# tests/test_solver_kernels.py).
+# carried, central convection (the cluster scenes).  Rows of x-cells (x fastest, FiPy's order) are
+# the threaded unit.  The per-cell fields live in padded rows (XPAD ghost cells on each side, filled
+# from the periodic partners), so that every neighbour of the x-faces is an affine offset; cell
+# indices are unsigned (numba adds no negative-index wraparound to unsigned indices, which keeps
+# LLVM from vectorising); each pass is a simple loop over the cells of a row, which LLVM vectorises
+# (checked in the assembly: tests/test_solver_kernels.py).  The face code is one inlined function
+# called with its axis as a literal; each face flux is computed once, into a preallocated face array,
+# and differenced per cell; products with 1/dx and 1/(2 dx) replace divisions.  Equal to the numpy
+# path to round-off (1e-12 relative after 100 steps: tests/test_solver_kernels.py).
 # ---------------------------------------------------------------------------------------------
+#: rows of the central kernels' padded per-cell array V
+_VN, _VU0, _VU1, _VU2, _VP, _VZETA, _VNU, _VETA, _VKAPPA, _VLAM, _VMU, _VCS, _VT, _VEN, _VZU = range(15)
+NV = 15
+#: ghost cells on each side of an x-row of V, CG and F
+XPAD = 2
+
+#: the Carnahan-Starling chi and d ln chi / d ln phi of granhydro.closures, compiled (the default closure's
+#: chi and g are computed in the kernel; other closures pass them in)
+_chi_cs = njit(inline="always")(_closures._chi_cs)
+_dlnchi_cs = njit(inline="always")(_closures._dlnchi_cs)
+
+
 @njit(inline="always")
-def _prim(c, Q, U, W, d, phi_max):
-    """Primitives of cell c into U and W: ``(n, T, 1 if the cell is invalid else 0)``."""
+def _u(i):
+    return np.uint64(i)
+
+
+@njit(inline="always")
+def _chi_row(qb, nx, Q, chi, g):
+    """Carnahan-Starling chi and g of the cells qb .. qb + nx - 1 into chi, g."""
+    for i in range(nx):
+        q = qb + _u(i)
+        phi = (math.pi / 6.0) * Q[0, q]
+        chi[q] = _chi_cs(phi)
+        g[q] = _dlnchi_cs(phi)
+
+
+@njit(inline="always")
+def _prim(q, c, d, Q, V, phi_max):
+    """Primitives of cell q (Q's index) into V[:, c] (padded index): ``(n, T, 1 if invalid else 0)``."""
     nvar = d + 2
-    n = Q[0, c]
+    n = Q[0, q]
+    r = 1.0 / n
     kin = 0.0
     fin = 0.0
     for jj in range(d):
-        u = Q[1 + jj, c] / n
-        U[jj, c] = u
+        u = Q[1 + jj, q] * r
+        V[_VU0 + jj, c] = u
         kin += u * u
         fin += u - u  # NaN unless finite
-    en = Q[nvar - 1, c] / n
+    en = Q[nvar - 1, q] * r
     T = (2.0 / 3.0) * (en - 0.5 * kin)
-    W[_T, c] = T
-    W[_EN, c] = en
+    V[_VN, c] = n
+    V[_VT, c] = T
+    V[_VEN, c] = en
     ok = (n > 0.0) & (n < np.inf) & (T > 0.0) & (T < np.inf) & (fin == 0.0) & ((math.pi / 6.0) * n <= phi_max)
     return n, T, 0 if ok else 1
 
 
 @njit(inline="always")
-def _store(c, W, co):
-    """Store the coefficients ``co = arith(...)`` of cell c."""
+def _store(c, V, n, T, gg, co):
+    """The coefficients ``co = arith(...)`` of cell c and its sound speed (``gg = g * transfer``)."""
     p, zeta, nu, eta, kappa, lam, mu = co
-    W[_P, c] = p
-    W[_ZETA, c] = zeta
-    W[_NU, c] = nu
-    W[_ETA, c] = eta
-    W[_KAPPA, c] = kappa
-    W[_LAM, c] = lam
-    W[_MU, c] = mu
-
-
-@njit(inline="always")
-def _speed(c, Q, g, U, W, transfer, d, inv_dx0, inv_dx1, inv_dx2):
-    """Sound speed of cell c and its step-limit terms (CFL sum, diffusivity, ``n nu``)."""
-    n = Q[0, c]
-    T = W[_T, c]
-    p = W[_P, c]
+    V[_VP, c] = p
+    V[_VZETA, c] = zeta
+    V[_VNU, c] = nu
+    V[_VETA, c] = eta
+    V[_VKAPPA, c] = kappa
+    V[_VLAM, c] = lam
+    V[_VMU, c] = mu
     z = p / (n * T) - 1.0
-    gg = g[c] * transfer
     p_n = T * (1.0 + z * (2.0 + gg))
     p_T = n * (1.0 + z)
-    cs = math.sqrt(p_n + (2.0 * T / (3.0 * n * n)) * p_T * p_T)
-    W[_CS, c] = cs
-    s = (cs + abs(U[0, c])) * inv_dx0 + (cs + abs(U[1, c])) * inv_dx1
-    if d == 3:
-        s = s + (cs + abs(U[2, c])) * inv_dx2
-    W[_SCFL, c] = s
-    W[_SD, c] = max((4.0 / 3.0 * W[_ETA, c] + W[_KAPPA, c]) / n, 2.0 * W[_LAM, c] / (3.0 * n))
-    W[_NNU, c] = n * W[_NU, c]
+    V[_VCS, c] = math.sqrt(p_n + (2.0 * T / (3.0 * n * n)) * p_T * p_T)
 
 
 @njit(inline="always")
-def _prims(b, nx, Q, U, W, phi_max, d):
-    """Primitives on the x-row starting at cell b; 1 if a cell of the row is invalid."""
-    flag = 0
-    for i in range(nx):
-        n, T, bad_c = _prim(b + i, Q, U, W, d, phi_max)
-        flag |= bad_c
-    return flag
+def _ghosts(rb, nx, A, rows, left, right):
+    """Periodic x-ghosts of the padded row starting at rb (its first real cell): ``left`` and ``right`` cells."""
+    n = _u(nx)
+    for f in range(rows):
+        if left > 1:
+            A[f, rb - _u(2)] = A[f, rb + n - _u(2)]
+        if left > 0:
+            A[f, rb - _u(1)] = A[f, rb + n - _u(1)]
+        if right > 0:
+            A[f, rb + n] = A[f, rb]
+        if right > 1:
+            A[f, rb + n + _u(1)] = A[f, rb + _u(1)]
 
 
 @njit(inline="always")
-def _face(a, d, c, P, M, PP, Q, U, W, CG, F, h, ih, i2h, bh, beta, cooling):
+def _face(a, d, c, P, M, PP, V, CG, F, ih, i2h, bh, beta, cooling):
     """Every flux through the +a face of cell c (neighbours P = c + e_a, M = c - e_a, PP = c + 2 e_a) into F[a]."""
     nvar = d + 2
     row = a * nvar
-    eta_f = 0.5 * (W[_ETA, c] + W[_ETA, P])
+    eta_f = 0.5 * (V[_VETA, c] + V[_VETA, P])
     dv = 0.0
     for j in range(d):
         if j == a:
-            dv += (U[a, P] - U[a, c]) * ih
+            dv += (V[_VU0 + a, P] - V[_VU0 + a, c]) * ih
         else:
             dv += 0.5 * (CG[j * d + j, c] + CG[j * d + j, P])
-    Ufa = 0.5 * (U[a, c] + U[a, P])
-    Fn = 0.5 * (Q[0, c] + Q[0, P]) * Ufa
-    pc = W[_P, c]
-    pP = W[_P, P]
+    Ufa = 0.5 * (V[_VU0 + a, c] + V[_VU0 + a, P])
+    Fn = 0.5 * (V[_VN, c] + V[_VN, P]) * Ufa
+    pc = V[_VP, c]
+    pP = V[_VP, P]
     if beta > 0.0:
-        # divisions, as numpy: the mass flux is bit-for-bit Model.rhs's (tests/test_equations.py compares it exactly)
-        Fn = Fn - bh / (0.5 * (W[_CS, c] + W[_CS, P])) * ((pP - pc) / h - 0.5 * ((pP - W[_P, M]) / (2.0 * h) + (W[_P, PP] - pc) / (2.0 * h)))
+        Fn = Fn - bh / (0.5 * (V[_VCS, c] + V[_VCS, P])) * ((pP - pc) * ih - 0.5 * ((pP - V[_VP, M]) * i2h + (V[_VP, PP] - pc) * i2h))
     F[row, c] = Fn
     pf = 0.5 * (pc + pP)
-    bulk = 0.5 * (W[_KAPPA, c] + W[_KAPPA, P]) - (2.0 / 3.0) * eta_f
+    bulk = 0.5 * (V[_VKAPPA, c] + V[_VKAPPA, P]) - (2.0 / 3.0) * eta_f
     tau_U = 0.0
     for jj in range(d):
-        gn = (U[jj, P] - U[jj, c]) * ih
+        gn = (V[_VU0 + jj, P] - V[_VU0 + jj, c]) * ih
         if jj == a:
             tau = eta_f * (gn + gn) + bulk * dv
         else:
             tau = eta_f * (gn + 0.5 * (CG[jj * d + a, c] + CG[jj * d + a, P]))
-        Uf = 0.5 * (U[jj, c] + U[jj, P])
+        Uf = 0.5 * (V[_VU0 + jj, c] + V[_VU0 + jj, P])
         Fm = Fn * Uf - tau
         if jj == a:
             Fm = Fm + pf
         F[row + 1 + jj, c] = Fm
         tau_U = tau_U + tau * Uf
-    q = -(0.5 * (W[_LAM, c] + W[_LAM, P])) * ((W[_T, P] - W[_T, c]) * ih)
+    q = -(0.5 * (V[_VLAM, c] + V[_VLAM, P])) * ((V[_VT, P] - V[_VT, c]) * ih)
     if cooling:
-        q = q - (0.5 * (W[_MU, c] + W[_MU, P])) * ((Q[0, P] - Q[0, c]) * ih)
-    F[row + nvar - 1, c] = q - tau_U + Fn * (0.5 * (W[_EN, c] + W[_EN, P])) + pf * Ufa
+        q = q - (0.5 * (V[_VMU, c] + V[_VMU, P])) * ((V[_VN, P] - V[_VN, c]) * ih)
+    F[row + nvar - 1, c] = q - tau_U + Fn * (0.5 * (V[_VEN, c] + V[_VEN, P])) + pf * Ufa
 
 
 @njit(inline="always")
-def _cell_update(c, d, Mx, My, Mz, Q, U, W, CG, F, dx, ih0, ih1, ih2, gamma, cooling, has_zu, dQ):
-    """dQ of cell c: minus the flux differences of every axis, then the sources."""
+def _update(q, c, d, My, Mz, Q, V, CG, F, ih0, ih1, ih2, gamma, cooling, has_zu, dQ):
+    """dQ of cell q (padded index c, -y and -z neighbours My, Mz): minus the flux differences, then the sources."""
     nvar = d + 2
-    r = (0.0 - (F[0, c] - F[0, Mx]) / dx[0]) - (F[nvar, c] - F[nvar, My]) / dx[1]  # mass: as numpy, bit for bit
-    if d == 3:
-        r = r - (F[2 * nvar, c] - F[2 * nvar, Mz]) / dx[2]
-    dQ[0, c] = r
-    for v in range(1, nvar):
+    Mx = c - _u(1)
+    for v in range(nvar):
         r = (0.0 - (F[v, c] - F[v, Mx]) * ih0) - (F[nvar + v, c] - F[nvar + v, My]) * ih1
         if d == 3:
             r = r - (F[2 * nvar + v, c] - F[2 * nvar + v, Mz]) * ih2
         if v == nvar - 1:
             if cooling:
-                n = Q[0, c]
-                T = W[_T, c]
-                r = r - 1.5 * n * W[_ZETA, c] * T
+                n = V[_VN, c]
+                T = V[_VT, c]
+                r = r - 1.5 * n * V[_VZETA, c] * T
                 if has_zu:
                     dv = 0.0
                     for j in range(d):
                         dv += CG[j * d + j, c]
-                    r = r - 1.5 * n * T * W[_ZU, c] * dv
-            r = r + 2.0 * gamma * Q[v, c]
+                    r = r - 1.5 * n * T * V[_VZU, c] * dv
+            r = r + 2.0 * gamma * Q[v, q]
         elif v > 0:
-            r = r + gamma * Q[v, c]
-        dQ[v, c] = r
+            r = r + gamma * Q[v, q]
+        dQ[v, q] = r
 
 
-def _central2_py(Q, chi, g, ipx, imx, ippx, shape, dx, alpha, gamma, beta, transfer, cooling, phi_max, has_zu, W, U, CG, F, dQ, bad):
-    """The 2D central right-hand side into dQ; 0, or 1 if a cell is invalid (then dQ is not computed)."""
+def _central2_py(Q, chi, g, shape, dx, alpha, gamma, beta, transfer, cooling, phi_max, has_zu, cs_chi, V, CG, F, dQ, bad, lim):
+    """The 2D central right-hand side into dQ and the step-limit maxima into lim; 0, or 1 if a cell is
+    invalid (then dQ is not computed).  ``cs_chi``: compute the Carnahan-Starling chi, g into the
+    scratch arrays chi, g (else they hold the closure's)."""
     nx, ny = shape[0], shape[1]
+    L = nx + 2 * XPAD
     ih0, ih1 = 1.0 / dx[0], 1.0 / dx[1]
     i2h0, i2h1 = 1.0 / (2.0 * dx[0]), 1.0 / (2.0 * dx[1])
     for j in prange(ny):
-        b = j * nx
-        bad[j] = _prims(b, nx, Q, U, W, phi_max, 2)
-        for i in range(nx):  # pass 1 in loops of few stores each, so that LLVM vectorises them
-            c = b + i
-            _store(c, W, arith(Q[0, c], W[_T, c], alpha, chi[c], g[c], transfer))
+        qb = _u(j * nx)
+        rb = _u(j * L + XPAD)
+        if cs_chi:
+            _chi_row(qb, nx, Q, chi, g)
+        flag = 0
+        for i in range(nx):
+            q = qb + _u(i)
+            c = rb + _u(i)
+            n, T, bad_c = _prim(q, c, 2, Q, V, phi_max)
+            flag |= bad_c
+            _store(c, V, n, T, g[q] * transfer, arith(n, T, alpha, chi[q], g[q], transfer))
         if has_zu:
             for i in range(nx):
-                c = b + i
-                W[_ZU, c] = zeta_u(Q[0, c], W[_T, c], alpha, chi[c], g[c], transfer)
-        for i in range(nx):
-            _speed(b + i, Q, g, U, W, transfer, 2, ih0, ih1, 0.0)
+                q = qb + _u(i)
+                c = rb + _u(i)
+                V[_VZU, c] = zeta_u(Q[0, q], V[_VT, c], alpha, chi[q], g[q], transfer)
+        _ghosts(rb, nx, V, NV, 2, 2)
+        bad[j] = flag
     if bad.max() > 0:
         return 1
     for j in prange(ny):
-        b = j * nx
-        bp = ((j + 1) % ny) * nx
-        bm = ((j + ny - 1) % ny) * nx
+        rb = _u(j * L + XPAD)
+        rp = _u(((j + 1) % ny) * L + XPAD)
+        rm = _u(((j + ny - 1) % ny) * L + XPAD)
         for i in range(nx):
-            c = b + i
+            c = rb + _u(i)
             for jj in range(2):
-                CG[jj, c] = (U[jj, b + ipx[i]] - U[jj, b + imx[i]]) * i2h0
-                CG[2 + jj, c] = (U[jj, bp + i] - U[jj, bm + i]) * i2h1
+                CG[jj, c] = (V[_VU0 + jj, c + _u(1)] - V[_VU0 + jj, c - _u(1)]) * i2h0
+                CG[2 + jj, c] = (V[_VU0 + jj, rp + _u(i)] - V[_VU0 + jj, rm + _u(i)]) * i2h1
+        _ghosts(rb, nx, CG, 4, 0, 1)
     for j in prange(ny):
-        b = j * nx
-        bp = ((j + 1) % ny) * nx
-        bm = ((j + ny - 1) % ny) * nx
-        bpp = ((j + 2) % ny) * nx
+        rb = _u(j * L + XPAD)
+        rp = _u(((j + 1) % ny) * L + XPAD)
+        rm = _u(((j + ny - 1) % ny) * L + XPAD)
+        rpp = _u(((j + 2) % ny) * L + XPAD)
         for i in range(nx):
-            c = b + i
-            _face(0, 2, c, b + ipx[i], b + imx[i], b + ippx[i], Q, U, W, CG, F, dx[0], ih0, i2h0, beta * dx[0], beta, cooling)
-            _face(1, 2, c, bp + i, bm + i, bpp + i, Q, U, W, CG, F, dx[1], ih1, i2h1, beta * dx[1], beta, cooling)
+            c = rb + _u(i)
+            _face(0, 2, c, c + _u(1), c - _u(1), c + _u(2), V, CG, F, ih0, i2h0, beta * dx[0], beta, cooling)
+        _ghosts(rb, nx, F, 4, 1, 0)
+        for i in range(nx):
+            _face(1, 2, rb + _u(i), rp + _u(i), rm + _u(i), rpp + _u(i), V, CG, F, ih1, i2h1, beta * dx[1], beta, cooling)
     for j in prange(ny):
-        b = j * nx
-        bm = ((j + ny - 1) % ny) * nx
+        qb = _u(j * nx)
+        rb = _u(j * L + XPAD)
+        rm = _u(((j + ny - 1) % ny) * L + XPAD)
         for i in range(nx):
-            _cell_update(b + i, 2, b + imx[i], bm + i, 0, Q, U, W, CG, F, dx, ih0, ih1, 0.0, gamma, cooling, has_zu, dQ)
+            _update(qb + _u(i), rb + _u(i), 2, rm + _u(i), rm, Q, V, CG, F, ih0, ih1, 0.0, gamma, cooling, has_zu, dQ)
+    limits(V, shape, dx, lim)
     return 0
 
 
-def _central3_py(Q, chi, g, ipx, imx, ippx, shape, dx, alpha, gamma, beta, transfer, cooling, phi_max, has_zu, W, U, CG, F, dQ, bad):
-    """The 3D central right-hand side into dQ; 0, or 1 if a cell is invalid (then dQ is not computed)."""
+def _central3_py(Q, chi, g, shape, dx, alpha, gamma, beta, transfer, cooling, phi_max, has_zu, cs_chi, V, CG, F, dQ, bad, lim):
+    """The 3D central right-hand side (as :func:`_central2_py`)."""
     nx, ny, nz = shape[0], shape[1], shape[2]
     R = ny * nz
+    L = nx + 2 * XPAD
     ih0, ih1, ih2 = 1.0 / dx[0], 1.0 / dx[1], 1.0 / dx[2]
     i2h0, i2h1, i2h2 = 1.0 / (2.0 * dx[0]), 1.0 / (2.0 * dx[1]), 1.0 / (2.0 * dx[2])
     for r in prange(R):
-        b = r * nx
-        bad[r] = _prims(b, nx, Q, U, W, phi_max, 3)
-        for i in range(nx):  # pass 1 in loops of few stores each, so that LLVM vectorises them
-            c = b + i
-            _store(c, W, arith(Q[0, c], W[_T, c], alpha, chi[c], g[c], transfer))
+        qb = _u(r * nx)
+        rb = _u(r * L + XPAD)
+        if cs_chi:
+            _chi_row(qb, nx, Q, chi, g)
+        flag = 0
+        for i in range(nx):
+            q = qb + _u(i)
+            c = rb + _u(i)
+            n, T, bad_c = _prim(q, c, 3, Q, V, phi_max)
+            flag |= bad_c
+            _store(c, V, n, T, g[q] * transfer, arith(n, T, alpha, chi[q], g[q], transfer))
         if has_zu:
             for i in range(nx):
-                c = b + i
-                W[_ZU, c] = zeta_u(Q[0, c], W[_T, c], alpha, chi[c], g[c], transfer)
-        for i in range(nx):
-            _speed(b + i, Q, g, U, W, transfer, 3, ih0, ih1, ih2)
+                q = qb + _u(i)
+                c = rb + _u(i)
+                V[_VZU, c] = zeta_u(Q[0, q], V[_VT, c], alpha, chi[q], g[q], transfer)
+        _ghosts(rb, nx, V, NV, 2, 2)
+        bad[r] = flag
     if bad.max() > 0:
         return 1
     for r in prange(R):
         k = r // ny
         j = r - k * ny
-        b = r * nx
-        byp = (k * ny + (j + 1) % ny) * nx
-        bym = (k * ny + (j + ny - 1) % ny) * nx
-        bzp = (((k + 1) % nz) * ny + j) * nx
-        bzm = (((k + nz - 1) % nz) * ny + j) * nx
+        rb = _u(r * L + XPAD)
+        ryp = _u((k * ny + (j + 1) % ny) * L + XPAD)
+        rym = _u((k * ny + (j + ny - 1) % ny) * L + XPAD)
+        rzp = _u((((k + 1) % nz) * ny + j) * L + XPAD)
+        rzm = _u((((k + nz - 1) % nz) * ny + j) * L + XPAD)
         for i in range(nx):
-            c = b + i
+            c = rb + _u(i)
             for jj in range(3):
-                CG[jj, c] = (U[jj, b + ipx[i]] - U[jj, b + imx[i]]) * i2h0
-                CG[3 + jj, c] = (U[jj, byp + i] - U[jj, bym + i]) * i2h1
-                CG[6 + jj, c] = (U[jj, bzp + i] - U[jj, bzm + i]) * i2h2
+                CG[jj, c] = (V[_VU0 + jj, c + _u(1)] - V[_VU0 + jj, c - _u(1)]) * i2h0
+                CG[3 + jj, c] = (V[_VU0 + jj, ryp + _u(i)] - V[_VU0 + jj, rym + _u(i)]) * i2h1
+                CG[6 + jj, c] = (V[_VU0 + jj, rzp + _u(i)] - V[_VU0 + jj, rzm + _u(i)]) * i2h2
+        _ghosts(rb, nx, CG, 9, 0, 1)
     for r in prange(R):
         k = r // ny
         j = r - k * ny
-        b = r * nx
-        byp = (k * ny + (j + 1) % ny) * nx
-        bym = (k * ny + (j + ny - 1) % ny) * nx
-        bypp = (k * ny + (j + 2) % ny) * nx
-        bzp = (((k + 1) % nz) * ny + j) * nx
-        bzm = (((k + nz - 1) % nz) * ny + j) * nx
-        bzpp = (((k + 2) % nz) * ny + j) * nx
+        rb = _u(r * L + XPAD)
+        ryp = _u((k * ny + (j + 1) % ny) * L + XPAD)
+        rym = _u((k * ny + (j + ny - 1) % ny) * L + XPAD)
+        rypp = _u((k * ny + (j + 2) % ny) * L + XPAD)
+        rzp = _u((((k + 1) % nz) * ny + j) * L + XPAD)
+        rzm = _u((((k + nz - 1) % nz) * ny + j) * L + XPAD)
+        rzpp = _u((((k + 2) % nz) * ny + j) * L + XPAD)
         for i in range(nx):
-            c = b + i
-            _face(0, 3, c, b + ipx[i], b + imx[i], b + ippx[i], Q, U, W, CG, F, dx[0], ih0, i2h0, beta * dx[0], beta, cooling)
-            _face(1, 3, c, byp + i, bym + i, bypp + i, Q, U, W, CG, F, dx[1], ih1, i2h1, beta * dx[1], beta, cooling)
-            _face(2, 3, c, bzp + i, bzm + i, bzpp + i, Q, U, W, CG, F, dx[2], ih2, i2h2, beta * dx[2], beta, cooling)
+            c = rb + _u(i)
+            _face(0, 3, c, c + _u(1), c - _u(1), c + _u(2), V, CG, F, ih0, i2h0, beta * dx[0], beta, cooling)
+        _ghosts(rb, nx, F, 5, 1, 0)
+        for i in range(nx):
+            _face(1, 3, rb + _u(i), ryp + _u(i), rym + _u(i), rypp + _u(i), V, CG, F, ih1, i2h1, beta * dx[1], beta, cooling)
+        for i in range(nx):
+            _face(2, 3, rb + _u(i), rzp + _u(i), rzm + _u(i), rzpp + _u(i), V, CG, F, ih2, i2h2, beta * dx[2], beta, cooling)
     for r in prange(R):
         k = r // ny
         j = r - k * ny
-        b = r * nx
-        bym = (k * ny + (j + ny - 1) % ny) * nx
-        bzm = (((k + nz - 1) % nz) * ny + j) * nx
+        qb = _u(r * nx)
+        rb = _u(r * L + XPAD)
+        rym = _u((k * ny + (j + ny - 1) % ny) * L + XPAD)
+        rzm = _u((((k + nz - 1) % nz) * ny + j) * L + XPAD)
         for i in range(nx):
-            _cell_update(b + i, 3, b + imx[i], bym + i, bzm + i, Q, U, W, CG, F, dx, ih0, ih1, ih2, gamma, cooling, has_zu, dQ)
+            _update(qb + _u(i), rb + _u(i), 3, rym + _u(i), rzm + _u(i), Q, V, CG, F, ih0, ih1, ih2, gamma, cooling, has_zu, dQ)
+    limits(V, shape, dx, lim)
     return 0
 
 
-@njit(cache=True, fastmath=True)
-def limits(Q, W, lim):
-    """``lim = [sum n nu, sum n, max nu, max sum_a (c+|U_a|)/dx_a, max D]`` of the central kernels' W
-    (reassociated sums: equal to numpy's pairwise sums to round-off)."""
-    N = W.shape[1]
+@njit(cache=True, fastmath=True, error_model="numpy")
+def limits(V, shape, dx, lim):
+    """``lim = [sum n nu, sum n, max nu, max sum_a (c+|U_a|)/dx_a, max D]`` over the real cells of the
+    central kernels' V (reassociated sums: equal to numpy's pairwise sums to round-off)."""
+    d = shape.shape[0]
+    nx = shape[0]
+    R = 1
+    for a in range(1, d):
+        R *= shape[a]
+    L = nx + 2 * XPAD
+    ih0 = 1.0 / dx[0]
+    ih1 = 1.0 / dx[1]
+    ih2 = 1.0 / dx[2] if d == 3 else 0.0
     s = 0.0
     sn = 0.0
-    mnu = W[_NU, 0]
-    mc = W[_SCFL, 0]
-    md = W[_SD, 0]
-    for i in range(N):
-        s += W[_NNU, i]
-        sn += Q[0, i]
-        mnu = max(mnu, W[_NU, i])
-        mc = max(mc, W[_SCFL, i])
-        md = max(md, W[_SD, i])
+    mnu = 0.0
+    mc = 0.0
+    md = 0.0
+    for r in range(R):
+        rb = _u(r * L + XPAD)
+        for i in range(nx):
+            c = rb + _u(i)
+            n = V[_VN, c]
+            nu = V[_VNU, c]
+            cs = V[_VCS, c]
+            sc = (cs + abs(V[_VU0, c])) * ih0 + (cs + abs(V[_VU1, c])) * ih1
+            if d == 3:
+                sc = sc + (cs + abs(V[_VU2, c])) * ih2
+            sd = max((4.0 / 3.0 * V[_VETA, c] + V[_VKAPPA, c]) / n, 2.0 * V[_VLAM, c] / (3.0 * n))
+            s += n * nu
+            sn += n
+            mnu = max(mnu, nu)
+            mc = max(mc, sc)
+            md = max(md, sd)
     lim[0] = s
     lim[1] = sn
     lim[2] = mnu

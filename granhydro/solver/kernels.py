@@ -41,7 +41,7 @@ import os
 
 import numpy as np
 
-from ..closures import phi_from_n
+from ..closures import ContactClosure, phi_from_n
 from .model import Model
 
 #: Valid values of ``numerics.kernel``.
@@ -87,7 +87,7 @@ def resolve(kernel: str) -> str:
 # the compiled functions (granhydro/solver/_kernels_nb.py, imported on first use)
 # ---------------------------------------------------------------------------------------------
 def build_kernel(transport_set=None):
-    """The compiled ``(rhs, central2, central3, combine, validate, limits, NW)`` bound to
+    """The compiled ``(rhs, central2, central3, combine, validate, NW, NV, XPAD)`` bound to
     ``numba.njit(transport_set.arith)`` (and ``numba.njit(transport_set.zeta_u)`` if the set has one).
 
     ``None`` or the default set: the kernels compiled once and cached on disk by numba.
@@ -107,7 +107,7 @@ def build_kernel(transport_set=None):
             zu = nb.njit(error_model="numpy", inline="always")(ts.zeta_u) if ts.zeta_u is not None else None
             _BOUND[key] = K.rhs_for(nb.njit(error_model="numpy", inline="always")(ts.arith), zu)
         rhs = _BOUND[key]
-    return (*rhs, K.combine, K.validate, K.limits, K.NW)
+    return (*rhs, K.combine, K.validate, K.NW, K.NV, K.XPAD)
 
 
 class CompiledCheck:
@@ -135,7 +135,7 @@ class CompiledModel(Model):
 
     def __post_init__(self):
         super().__post_init__()
-        (self._rhs, central2, central3, self._combine, self._validate, self._limits, nw) = build_kernel(self.transport)
+        (self._rhs, central2, central3, self._combine, self._validate, nw, nv, xpad) = build_kernel(self.transport)
         self._has_zu = getattr(self.transport, "zeta_u", None) is not None
         self._phi_max = float(min(self.closure.phi_max, getattr(self.transport, "phi_max", 1.0)))
         box = self.box
@@ -146,20 +146,27 @@ class CompiledModel(Model):
         self._comps = np.array(self.comps, dtype=np.int64)
         nc = len(self.comps)
         self._conv = _CONV[self.convection]
+        self._lim = np.zeros(5)
         # the specialised kernel: a 2D/3D grid carrying every resolved velocity component, central convection
         self._central = None
-        if d in (2, 3) and tuple(self.comps) == tuple(range(d)) and self._conv == 0:
+        if d in (2, 3) and tuple(self.comps) == tuple(range(d)) and self._conv == 0 and box.shape[0] >= 2:
             self._central = central2 if d == 2 else central3
             nx = box.shape[0]
-            i = np.arange(nx)
-            self._ix = tuple(np.ascontiguousarray((i + s) % nx, dtype=np.int64) for s in (1, -1, 2))  # i+1, i-1, i+2
+            rows = N // nx
+            NP = rows * (nx + 2 * xpad)  # x-rows padded with periodic ghosts
             self._shape = np.array(box.shape, dtype=np.int64)
-            self._bad = np.zeros(N // nx, np.uint8)
+            self._bad = np.zeros(rows, np.uint8)
+            self._V = np.zeros((nv, NP))
+            self._CGp = np.zeros((d * d, NP))
+            self._Fp = np.zeros((d * (d + 2), NP))
+            # the default closure's chi and g are computed in the kernel (into these scratch arrays)
+            self._cs_chi = self.closure.kind is ContactClosure.CARNAHAN_STARLING
+            self._chi = np.empty(N)
+            self._g = np.empty(N)
         self._W = np.empty((nw, N))
         self._U = np.empty((max(nc, 1), N))
         self._CG = np.empty((max(d * nc, 1), N))
-        self._F = np.empty(((d if self._central is not None else 1) * self.nvar, N))
-        self._lim = np.zeros(5)
+        self._F = np.empty((self.nvar, N))
 
     def _chi_g(self, n):
         phi = phi_from_n(n)
@@ -171,15 +178,17 @@ class CompiledModel(Model):
     def rhs(self, Q):
         """``(dQ/dt, mean collision rate per particle)`` at Q (validated), as :meth:`Model.rhs`."""
         Q = np.ascontiguousarray(Q, dtype=float)
-        chi, g = self._chi_g(Q[0])
         dQ = np.empty_like(Q)
         if self._central is not None:
-            flag = self._central(Q, chi, g, *self._ix, self._shape, self._dx, float(self.alpha), float(self.gamma),
-                                 float(self.rhie_chow), 1.0 if self.transfer else 0.0, bool(self.cooling), self._phi_max,
-                                 self._has_zu, self._W, self._U, self._CG, self._F, dQ, self._bad)
-            if not flag:
-                self._limits(Q, self._W, self._lim)
+            if self._cs_chi:
+                chi, g = self._chi, self._g
+            else:
+                chi, g = self._chi_g(Q[0])
+            flag = self._central(Q, chi, g, self._shape, self._dx, float(self.alpha), float(self.gamma), float(self.rhie_chow),
+                                 1.0 if self.transfer else 0.0, bool(self.cooling), self._phi_max, self._has_zu, self._cs_chi,
+                                 self._V, self._CGp, self._Fp, dQ, self._bad, self._lim)
         else:
+            chi, g = self._chi_g(Q[0])
             flag = self._rhs(Q, chi, g, self._plus, self._minus, self._dx, self._comps, float(self.alpha), float(self.gamma),
                              float(self.rhie_chow), 1.0 if self.transfer else 0.0, bool(self.cooling), self._conv,
                              self._phi_max, self._has_zu, self._W, self._U, self._CG, self._F, dQ, self._lim)

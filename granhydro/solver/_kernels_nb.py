@@ -597,6 +597,38 @@ def combine(Q0, Q, dQ, a, b, dt, out):
 
 
 @njit(cache=True, error_model="numpy")
+def combine_scan(Q0, Q, dQ, a, b, dt, out, stats):
+    """:func:`combine`, then the scan of ``out`` that the positivity check and the state validation
+    read (:meth:`granhydro.solver.kernels.CompiledModel.untroubled`): ``stats = [sum e, sum n, min n,
+    max n, min e/n]`` over the cells, ``e = E - |m|^2 / (2 n)`` the internal energy density (a
+    non-finite value anywhere makes the sums non-finite)."""
+    combine(Q0, Q, dQ, a, b, dt, out)
+    nvar, N = out.shape
+    se = 0.0
+    sn = 0.0
+    mn = np.inf
+    mx = -np.inf
+    me = np.inf
+    for i in range(N):
+        n = out[0, i]
+        m2 = 0.0
+        for v in range(1, nvar - 1):
+            m2 += out[v, i] * out[v, i]
+        e = out[nvar - 1, i] - 0.5 * m2 / n
+        se += e
+        sn += n
+        mn = min(mn, n)
+        mx = max(mx, n)
+        me = min(me, e / n)
+    stats[0] = se
+    stats[1] = sn
+    stats[2] = mn
+    stats[3] = mx
+    stats[4] = me
+    return out
+
+
+@njit(cache=True, error_model="numpy")
 def validate(Q, ncomp, phi_max):
     """1 if any cell is invalid (not finite, n <= 0, T <= 0, phi > phi_max), else 0 (serial, as :func:`combine`)."""
     nvar, N = Q.shape

@@ -87,7 +87,7 @@ def resolve(kernel: str) -> str:
 # the compiled functions (granhydro/solver/_kernels_nb.py, imported on first use)
 # ---------------------------------------------------------------------------------------------
 def build_kernel(transport_set=None):
-    """The compiled ``(rhs, central2, central3, combine, validate, NW, NV, XPAD)`` bound to
+    """The compiled ``(rhs, central2, central3, combine_scan, validate, NW, NV, XPAD)`` bound to
     ``numba.njit(transport_set.arith)`` (and ``numba.njit(transport_set.zeta_u)`` if the set has one).
 
     ``None`` or the default set: the kernels compiled once and cached on disk by numba.
@@ -107,7 +107,7 @@ def build_kernel(transport_set=None):
             zu = nb.njit(error_model="numpy", inline="always")(ts.zeta_u) if ts.zeta_u is not None else None
             _BOUND[key] = K.rhs_for(nb.njit(error_model="numpy", inline="always")(ts.arith), zu)
         rhs = _BOUND[key]
-    return (*rhs, K.combine, K.validate, K.NW, K.NV, K.XPAD)
+    return (*rhs, K.combine_scan, K.validate, K.NW, K.NV, K.XPAD)
 
 
 class CompiledCheck:
@@ -147,6 +147,8 @@ class CompiledModel(Model):
         nc = len(self.comps)
         self._conv = _CONV[self.convection]
         self._lim = np.zeros(5)
+        self._stats = np.zeros(5)
+        self._scanned = None  # the last combine output, which self._stats describe
         # the specialised kernel: a 2D/3D grid carrying every resolved velocity component, central convection
         self._central = None
         if d in (2, 3) and tuple(self.comps) == tuple(range(d)) and self._conv == 0 and box.shape[0] >= 2:
@@ -201,12 +203,31 @@ class CompiledModel(Model):
         return dQ, rate
 
     def validate(self, Q) -> None:
-        """Raise :class:`StateError` if Q is invalid (compiled test; the message from :meth:`Model.check`)."""
+        """Raise :class:`StateError` if Q is invalid (compiled test; the message from :meth:`Model.check`).
+
+        The last stage computed by :meth:`combine` is judged from its scan, without another pass."""
+        if Q is self._scanned:
+            se, sn, mn, mx, me = self._stats
+            if math.isfinite(se + sn) and mn > 0.0 and me > 0.0 and (math.pi / 6.0) * mx <= self._phi_max:
+                return
         if self._validate(np.ascontiguousarray(Q, dtype=float), len(self.comps), self._phi_max):
             Model.check(self, Q)
 
     def combine(self, Q0, Q, dQ, a, b, dt):
-        return self._combine(Q0, Q, dQ, float(a), float(b), float(dt), np.empty_like(Q))
+        """One SSP stage ``a Q0 + b (Q + dt dQ)`` (compiled), with the scan that :meth:`untroubled` and
+        :meth:`validate` read."""
+        out = self._combine(Q0, Q, dQ, float(a), float(b), float(dt), np.empty_like(Q), self._stats)
+        self._scanned = out
+        return out
+
+    def untroubled(self, Qs, n_floor: float, eps: float) -> bool:
+        """True if no cell of the stage ``Qs`` (the last :meth:`combine` output) is troubled in the sense of
+        :meth:`granhydro.solver.positivity.PositivityLimiter.troubled` (every value finite, ``n > n_floor``,
+        ``T > eps T_mean``), from the stage's scan; False: let the limiter look (also for another array)."""
+        if Qs is not self._scanned:
+            return False
+        se, sn, mn, mx, me = self._stats
+        return math.isfinite(se + sn) and mn > n_floor and me > eps * se / sn
 
     def dt_limits(self, Q, cfl, fourier, collision_dt, cached=None) -> dict:
         if not isinstance(cached, CompiledCheck):

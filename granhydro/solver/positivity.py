@@ -125,6 +125,9 @@ class PositivityLimiter:
     # --- one stage -----------------------------------------------------------------------------
     def stage(self, combine, Q0, Q, dQ, a, b, dt, Qs):
         """``(stage, ok)``: ``Qs`` (computed from ``dQ = R(Q)``) or its limited version; ok False: split the step."""
+        quick = getattr(self.model, "untroubled", None)  # the compiled model's scan of the stage (no numpy pass)
+        if quick is not None and quick(Qs, self.n_floor, EPS):
+            return Qs, True
         bad = self.troubled(Qs)
         if not bad.any():
             return Qs, True

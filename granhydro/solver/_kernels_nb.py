@@ -251,13 +251,20 @@ def _u(i):
 
 
 @njit(inline="always")
-def _chi_row(qb, nx, Q, chi, g):
-    """Carnahan-Starling chi and g of the cells qb .. qb + nx - 1 into chi, g."""
+def _chi_row(qb, rb, nx, Q, chi, g, X, cs_chi):
+    """chi and g of the cells qb .. qb + nx - 1 into X[0], X[1] at the padded row rb: the
+    Carnahan-Starling ones computed (``cs_chi``), else copied from the closure's arrays chi, g
+    (X apart from V: LLVM vectorises the per-cell pass only if it reads no row of V)."""
     for i in range(nx):
         q = qb + _u(i)
-        phi = (math.pi / 6.0) * Q[0, q]
-        chi[q] = _chi_cs(phi)
-        g[q] = _dlnchi_cs(phi)
+        c = rb + _u(i)
+        if cs_chi:
+            phi = (math.pi / 6.0) * Q[0, q]
+            X[0, c] = _chi_cs(phi)
+            X[1, c] = _dlnchi_cs(phi)
+        else:
+            X[0, c] = chi[q]
+            X[1, c] = g[q]
 
 
 @njit(inline="always")
@@ -379,149 +386,164 @@ def _update(q, c, d, My, Mz, Q, V, CG, F, ih0, ih1, ih2, gamma, cooling, has_zu,
         dQ[v, q] = r
 
 
-def _central2_py(Q, chi, g, shape, dx, alpha, gamma, beta, transfer, cooling, phi_max, has_zu, cs_chi, V, CG, F, dQ, bad, lim):
+@njit(inline="always")
+def _row_cg(d, rb, ryp, rym, rzp, rzm, nx, V, CG, i2h0, i2h1, i2h2):
+    """Cell-centred central velocity gradients ``CG[b * d + jj] = d_b U_jj`` of a padded row (rb: its first
+    cell; ryp, rym, rzp, rzm: the first cells of its +-y and +-z neighbour rows), and its right x-ghost."""
+    for i in range(nx):
+        c = rb + _u(i)
+        for jj in range(d):
+            CG[jj, c] = (V[_VU0 + jj, c + _u(1)] - V[_VU0 + jj, c - _u(1)]) * i2h0
+            CG[d + jj, c] = (V[_VU0 + jj, ryp + _u(i)] - V[_VU0 + jj, rym + _u(i)]) * i2h1
+            if d == 3:
+                CG[6 + jj, c] = (V[_VU0 + jj, rzp + _u(i)] - V[_VU0 + jj, rzm + _u(i)]) * i2h2
+    _ghosts(rb, nx, CG, d * d, 0, 1)
+
+
+@njit(inline="always")
+def _row_faces(a, d, rb, rp, rm, rpp, nx, V, CG, F, ih, i2h, bh, beta, cooling):
+    """The +a faces of a padded row (a = 0: its x-neighbours; else rp, rm, rpp: the first cells of the
+    rows at +1, -1, +2 along a); a = 0 also fills the left x-ghost of F (the update's -x face)."""
+    if a == 0:
+        for i in range(nx):
+            c = rb + _u(i)
+            _face(0, d, c, c + _u(1), c - _u(1), c + _u(2), V, CG, F, ih, i2h, bh, beta, cooling)
+        _ghosts(rb, nx, F, d + 2, 1, 0)
+    else:
+        for i in range(nx):
+            _face(a, d, rb + _u(i), rp + _u(i), rm + _u(i), rpp + _u(i), V, CG, F, ih, i2h, bh, beta, cooling)
+
+
+@njit(inline="always")
+def _row_update(d, qb, rb, rym, rzm, nx, Q, V, CG, F, ih0, ih1, ih2, gamma, cooling, has_zu, dQ):
+    for i in range(nx):
+        _update(qb + _u(i), rb + _u(i), d, rym + _u(i), rzm + _u(i), Q, V, CG, F, ih0, ih1, ih2, gamma, cooling, has_zu, dQ)
+
+
+#: halo planes of a block (the update of a plane needs the faces of the plane below, which need the
+#: cells up to two planes away)
+HALO = 2
+
+
+def _central2_py(Q, chi, g, shape, dx, alpha, gamma, beta, transfer, cooling, phi_max, has_zu, cs_chi, V, X, CG, F, dQ, bad, lim, blk):
     """The 2D central right-hand side into dQ and the step-limit maxima into lim; 0, or 1 if a cell is
-    invalid (then dQ is not computed).  ``cs_chi``: compute the Carnahan-Starling chi, g into the
-    scratch arrays chi, g (else they hold the closure's)."""
+    invalid (then dQ is not computed).  One parallel region: block b computes the rows blk[b] ..
+    blk[b+1] - 1 of dQ, in its own scratch V[b], CG[b], F[b] holding those rows and HALO rows on each
+    side (recomputed by both neighbouring blocks).  ``cs_chi``: compute the Carnahan-Starling chi, g
+    in the kernel (else chi, g hold the closure's)."""
     nx, ny = shape[0], shape[1]
     L = nx + 2 * XPAD
+    H = HALO
     ih0, ih1 = 1.0 / dx[0], 1.0 / dx[1]
     i2h0, i2h1 = 1.0 / (2.0 * dx[0]), 1.0 / (2.0 * dx[1])
-    for j in prange(ny):
-        qb = _u(j * nx)
-        rb = _u(j * L + XPAD)
-        if cs_chi:
-            _chi_row(qb, nx, Q, chi, g)
+    nb = blk.shape[0] - 1
+    S = V.shape[1] // nb
+    for b in prange(nb):
+        j0 = blk[b]
+        m = blk[b + 1] - j0 + 2 * H  # local rows: lr <-> global row (j0 - H + lr) mod ny
+        ob = b * S + XPAD  # block b's scratch: columns b * S .. (b + 1) * S - 1 of V, X, CG, F
         flag = 0
-        for i in range(nx):
-            q = qb + _u(i)
-            c = rb + _u(i)
-            n, T, bad_c = _prim(q, c, 2, Q, V, phi_max)
-            flag |= bad_c
-            _store(c, V, n, T, g[q] * transfer, arith(n, T, alpha, chi[q], g[q], transfer))
-        if has_zu:
+        for lr in range(m):
+            qb = _u(((j0 - H + lr) % ny) * nx)
+            rb = _u(lr * L + ob)
+            _chi_row(qb, rb, nx, Q, chi, g, X, cs_chi)
             for i in range(nx):
                 q = qb + _u(i)
                 c = rb + _u(i)
-                V[_VZU, c] = zeta_u(Q[0, q], V[_VT, c], alpha, chi[q], g[q], transfer)
-        _ghosts(rb, nx, V, NV, 2, 2)
-        bad[j] = flag
+                n, T, bad_c = _prim(q, c, 2, Q, V, phi_max)
+                flag |= bad_c
+                _store(c, V, n, T, X[1, c] * transfer, arith(n, T, alpha, X[0, c], X[1, c], transfer))
+            if has_zu:
+                for i in range(nx):
+                    q = qb + _u(i)
+                    c = rb + _u(i)
+                    V[_VZU, c] = zeta_u(Q[0, q], V[_VT, c], alpha, X[0, c], X[1, c], transfer)
+            _ghosts(rb, nx, V, NV, 2, 2)
+        bad[b] = flag
+        if flag == 0:
+            for lr in range(1, m - 1):
+                _row_cg(2, _u(lr * L + ob), _u((lr + 1) * L + ob), _u((lr - 1) * L + ob), _u(0), _u(0), nx, V, CG, i2h0, i2h1, 0.0)
+            for lr in range(H - 1, m - H):
+                rb = _u(lr * L + ob)
+                if lr >= H:
+                    _row_faces(0, 2, rb, rb, rb, rb, nx, V, CG, F, ih0, i2h0, beta * dx[0], beta, cooling)
+                _row_faces(1, 2, rb, _u((lr + 1) * L + ob), _u((lr - 1) * L + ob), _u((lr + 2) * L + ob), nx, V, CG, F,
+                           ih1, i2h1, beta * dx[1], beta, cooling)
+            for lr in range(H, m - H):
+                _row_update(2, _u((j0 - H + lr) * nx), _u(lr * L + ob), _u((lr - 1) * L + ob), _u(0), nx, Q, V, CG, F,
+                            ih0, ih1, 0.0, gamma, cooling, has_zu, dQ)
     if bad.max() > 0:
         return 1
-    for j in prange(ny):
-        rb = _u(j * L + XPAD)
-        rp = _u(((j + 1) % ny) * L + XPAD)
-        rm = _u(((j + ny - 1) % ny) * L + XPAD)
-        for i in range(nx):
-            c = rb + _u(i)
-            for jj in range(2):
-                CG[jj, c] = (V[_VU0 + jj, c + _u(1)] - V[_VU0 + jj, c - _u(1)]) * i2h0
-                CG[2 + jj, c] = (V[_VU0 + jj, rp + _u(i)] - V[_VU0 + jj, rm + _u(i)]) * i2h1
-        _ghosts(rb, nx, CG, 4, 0, 1)
-    for j in prange(ny):
-        rb = _u(j * L + XPAD)
-        rp = _u(((j + 1) % ny) * L + XPAD)
-        rm = _u(((j + ny - 1) % ny) * L + XPAD)
-        rpp = _u(((j + 2) % ny) * L + XPAD)
-        for i in range(nx):
-            c = rb + _u(i)
-            _face(0, 2, c, c + _u(1), c - _u(1), c + _u(2), V, CG, F, ih0, i2h0, beta * dx[0], beta, cooling)
-        _ghosts(rb, nx, F, 4, 1, 0)
-        for i in range(nx):
-            _face(1, 2, rb + _u(i), rp + _u(i), rm + _u(i), rpp + _u(i), V, CG, F, ih1, i2h1, beta * dx[1], beta, cooling)
-    for j in prange(ny):
-        qb = _u(j * nx)
-        rb = _u(j * L + XPAD)
-        rm = _u(((j + ny - 1) % ny) * L + XPAD)
-        for i in range(nx):
-            _update(qb + _u(i), rb + _u(i), 2, rm + _u(i), rm, Q, V, CG, F, ih0, ih1, 0.0, gamma, cooling, has_zu, dQ)
-    limits(V, shape, dx, lim)
+    limits(V, shape, dx, blk, lim)
     return 0
 
 
-def _central3_py(Q, chi, g, shape, dx, alpha, gamma, beta, transfer, cooling, phi_max, has_zu, cs_chi, V, CG, F, dQ, bad, lim):
-    """The 3D central right-hand side (as :func:`_central2_py`)."""
+def _central3_py(Q, chi, g, shape, dx, alpha, gamma, beta, transfer, cooling, phi_max, has_zu, cs_chi, V, X, CG, F, dQ, bad, lim, blk):
+    """The 3D central right-hand side (as :func:`_central2_py`; the blocks are ranges of z-planes)."""
     nx, ny, nz = shape[0], shape[1], shape[2]
-    R = ny * nz
     L = nx + 2 * XPAD
+    H = HALO
     ih0, ih1, ih2 = 1.0 / dx[0], 1.0 / dx[1], 1.0 / dx[2]
     i2h0, i2h1, i2h2 = 1.0 / (2.0 * dx[0]), 1.0 / (2.0 * dx[1]), 1.0 / (2.0 * dx[2])
-    for r in prange(R):
-        qb = _u(r * nx)
-        rb = _u(r * L + XPAD)
-        if cs_chi:
-            _chi_row(qb, nx, Q, chi, g)
+    nb = blk.shape[0] - 1
+    S = V.shape[1] // nb
+    for b in prange(nb):
+        k0 = blk[b]
+        mp = blk[b + 1] - k0 + 2 * H  # local planes: lp <-> global plane (k0 - H + lp) mod nz; local row lp * ny + j
+        ob = b * S + XPAD  # block b's scratch: columns b * S .. (b + 1) * S - 1 of V, X, CG, F
         flag = 0
-        for i in range(nx):
-            q = qb + _u(i)
-            c = rb + _u(i)
-            n, T, bad_c = _prim(q, c, 3, Q, V, phi_max)
-            flag |= bad_c
-            _store(c, V, n, T, g[q] * transfer, arith(n, T, alpha, chi[q], g[q], transfer))
-        if has_zu:
+        for lr in range(mp * ny):
+            lp = lr // ny
+            j = lr - lp * ny
+            qb = _u((((k0 - H + lp) % nz) * ny + j) * nx)
+            rb = _u(lr * L + ob)
+            _chi_row(qb, rb, nx, Q, chi, g, X, cs_chi)
             for i in range(nx):
                 q = qb + _u(i)
                 c = rb + _u(i)
-                V[_VZU, c] = zeta_u(Q[0, q], V[_VT, c], alpha, chi[q], g[q], transfer)
-        _ghosts(rb, nx, V, NV, 2, 2)
-        bad[r] = flag
+                n, T, bad_c = _prim(q, c, 3, Q, V, phi_max)
+                flag |= bad_c
+                _store(c, V, n, T, X[1, c] * transfer, arith(n, T, alpha, X[0, c], X[1, c], transfer))
+            if has_zu:
+                for i in range(nx):
+                    q = qb + _u(i)
+                    c = rb + _u(i)
+                    V[_VZU, c] = zeta_u(Q[0, q], V[_VT, c], alpha, X[0, c], X[1, c], transfer)
+            _ghosts(rb, nx, V, NV, 2, 2)
+        bad[b] = flag
+        if flag == 0:
+            for lp in range(1, mp - 1):
+                for j in range(ny):
+                    rb = _u((lp * ny + j) * L + ob)
+                    _row_cg(3, rb, _u((lp * ny + (j + 1) % ny) * L + ob), _u((lp * ny + (j + ny - 1) % ny) * L + ob),
+                            _u(((lp + 1) * ny + j) * L + ob), _u(((lp - 1) * ny + j) * L + ob), nx, V, CG, i2h0, i2h1, i2h2)
+            for lp in range(H - 1, mp - H):
+                for j in range(ny):
+                    rb = _u((lp * ny + j) * L + ob)
+                    if lp >= H:
+                        _row_faces(0, 3, rb, rb, rb, rb, nx, V, CG, F, ih0, i2h0, beta * dx[0], beta, cooling)
+                        _row_faces(1, 3, rb, _u((lp * ny + (j + 1) % ny) * L + ob), _u((lp * ny + (j + ny - 1) % ny) * L + ob),
+                                   _u((lp * ny + (j + 2) % ny) * L + ob), nx, V, CG, F, ih1, i2h1, beta * dx[1], beta, cooling)
+                    _row_faces(2, 3, rb, _u(((lp + 1) * ny + j) * L + ob), _u(((lp - 1) * ny + j) * L + ob),
+                               _u(((lp + 2) * ny + j) * L + ob), nx, V, CG, F, ih2, i2h2, beta * dx[2], beta, cooling)
+            for lp in range(H, mp - H):
+                for j in range(ny):
+                    _row_update(3, _u(((k0 - H + lp) * ny + j) * nx), _u((lp * ny + j) * L + ob),
+                                _u((lp * ny + (j + ny - 1) % ny) * L + ob), _u(((lp - 1) * ny + j) * L + ob), nx, Q, V, CG, F,
+                                ih0, ih1, ih2, gamma, cooling, has_zu, dQ)
     if bad.max() > 0:
         return 1
-    for r in prange(R):
-        k = r // ny
-        j = r - k * ny
-        rb = _u(r * L + XPAD)
-        ryp = _u((k * ny + (j + 1) % ny) * L + XPAD)
-        rym = _u((k * ny + (j + ny - 1) % ny) * L + XPAD)
-        rzp = _u((((k + 1) % nz) * ny + j) * L + XPAD)
-        rzm = _u((((k + nz - 1) % nz) * ny + j) * L + XPAD)
-        for i in range(nx):
-            c = rb + _u(i)
-            for jj in range(3):
-                CG[jj, c] = (V[_VU0 + jj, c + _u(1)] - V[_VU0 + jj, c - _u(1)]) * i2h0
-                CG[3 + jj, c] = (V[_VU0 + jj, ryp + _u(i)] - V[_VU0 + jj, rym + _u(i)]) * i2h1
-                CG[6 + jj, c] = (V[_VU0 + jj, rzp + _u(i)] - V[_VU0 + jj, rzm + _u(i)]) * i2h2
-        _ghosts(rb, nx, CG, 9, 0, 1)
-    for r in prange(R):
-        k = r // ny
-        j = r - k * ny
-        rb = _u(r * L + XPAD)
-        ryp = _u((k * ny + (j + 1) % ny) * L + XPAD)
-        rym = _u((k * ny + (j + ny - 1) % ny) * L + XPAD)
-        rypp = _u((k * ny + (j + 2) % ny) * L + XPAD)
-        rzp = _u((((k + 1) % nz) * ny + j) * L + XPAD)
-        rzm = _u((((k + nz - 1) % nz) * ny + j) * L + XPAD)
-        rzpp = _u((((k + 2) % nz) * ny + j) * L + XPAD)
-        for i in range(nx):
-            c = rb + _u(i)
-            _face(0, 3, c, c + _u(1), c - _u(1), c + _u(2), V, CG, F, ih0, i2h0, beta * dx[0], beta, cooling)
-        _ghosts(rb, nx, F, 5, 1, 0)
-        for i in range(nx):
-            _face(1, 3, rb + _u(i), ryp + _u(i), rym + _u(i), rypp + _u(i), V, CG, F, ih1, i2h1, beta * dx[1], beta, cooling)
-        for i in range(nx):
-            _face(2, 3, rb + _u(i), rzp + _u(i), rzm + _u(i), rzpp + _u(i), V, CG, F, ih2, i2h2, beta * dx[2], beta, cooling)
-    for r in prange(R):
-        k = r // ny
-        j = r - k * ny
-        qb = _u(r * nx)
-        rb = _u(r * L + XPAD)
-        rym = _u((k * ny + (j + ny - 1) % ny) * L + XPAD)
-        rzm = _u((((k + nz - 1) % nz) * ny + j) * L + XPAD)
-        for i in range(nx):
-            _update(qb + _u(i), rb + _u(i), 3, rym + _u(i), rzm + _u(i), Q, V, CG, F, ih0, ih1, ih2, gamma, cooling, has_zu, dQ)
-    limits(V, shape, dx, lim)
+    limits(V, shape, dx, blk, lim)
     return 0
 
 
 @njit(cache=True, fastmath=True, error_model="numpy")
-def limits(V, shape, dx, lim):
+def limits(V, shape, dx, blk, lim):
     """``lim = [sum n nu, sum n, max nu, max sum_a (c+|U_a|)/dx_a, max D]`` over the real cells of the
-    central kernels' V (reassociated sums: equal to numpy's pairwise sums to round-off)."""
+    central kernels' blocks V[b] (reassociated sums: equal to numpy's pairwise sums to round-off)."""
     d = shape.shape[0]
     nx = shape[0]
-    R = 1
-    for a in range(1, d):
-        R *= shape[a]
+    per = shape[1] if d == 3 else 1  # rows per plane (the blocks are ranges of planes)
     L = nx + 2 * XPAD
     ih0 = 1.0 / dx[0]
     ih1 = 1.0 / dx[1]
@@ -531,22 +553,25 @@ def limits(V, shape, dx, lim):
     mnu = 0.0
     mc = 0.0
     md = 0.0
-    for r in range(R):
-        rb = _u(r * L + XPAD)
-        for i in range(nx):
-            c = rb + _u(i)
-            n = V[_VN, c]
-            nu = V[_VNU, c]
-            cs = V[_VCS, c]
-            sc = (cs + abs(V[_VU0, c])) * ih0 + (cs + abs(V[_VU1, c])) * ih1
-            if d == 3:
-                sc = sc + (cs + abs(V[_VU2, c])) * ih2
-            sd = max((4.0 / 3.0 * V[_VETA, c] + V[_VKAPPA, c]) / n, 2.0 * V[_VLAM, c] / (3.0 * n))
-            s += n * nu
-            sn += n
-            mnu = max(mnu, nu)
-            mc = max(mc, sc)
-            md = max(md, sd)
+    nb = blk.shape[0] - 1
+    S = V.shape[1] // nb
+    for b in range(nb):
+        for lr in range(HALO * per, (blk[b + 1] - blk[b] + HALO) * per):
+            rb = _u(b * S + lr * L + XPAD)
+            for i in range(nx):
+                c = rb + _u(i)
+                n = V[_VN, c]
+                nu = V[_VNU, c]
+                cs = V[_VCS, c]
+                sc = (cs + abs(V[_VU0, c])) * ih0 + (cs + abs(V[_VU1, c])) * ih1
+                if d == 3:
+                    sc = sc + (cs + abs(V[_VU2, c])) * ih2
+                sd = max((4.0 / 3.0 * V[_VETA, c] + V[_VKAPPA, c]) / n, 2.0 * V[_VLAM, c] / (3.0 * n))
+                s += n * nu
+                sn += n
+                mnu = max(mnu, nu)
+                mc = max(mc, sc)
+                md = max(md, sd)
     lim[0] = s
     lim[1] = sn
     lim[2] = mnu

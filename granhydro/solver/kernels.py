@@ -87,7 +87,7 @@ def resolve(kernel: str) -> str:
 # the compiled functions (granhydro/solver/_kernels_nb.py, imported on first use)
 # ---------------------------------------------------------------------------------------------
 def build_kernel(transport_set=None):
-    """The compiled ``(rhs, central2, central3, combine_scan, validate, NW, NV, XPAD)`` bound to
+    """The compiled ``(rhs, central2, central3, combine_scan, validate, NW, NV, XPAD, HALO)`` bound to
     ``numba.njit(transport_set.arith)`` (and ``numba.njit(transport_set.zeta_u)`` if the set has one).
 
     ``None`` or the default set: the kernels compiled once and cached on disk by numba.
@@ -107,7 +107,7 @@ def build_kernel(transport_set=None):
             zu = nb.njit(error_model="numpy", inline="always")(ts.zeta_u) if ts.zeta_u is not None else None
             _BOUND[key] = K.rhs_for(nb.njit(error_model="numpy", inline="always")(ts.arith), zu)
         rhs = _BOUND[key]
-    return (*rhs, K.combine_scan, K.validate, K.NW, K.NV, K.XPAD)
+    return (*rhs, K.combine_scan, K.validate, K.NW, K.NV, K.XPAD, K.HALO)
 
 
 class CompiledCheck:
@@ -135,7 +135,7 @@ class CompiledModel(Model):
 
     def __post_init__(self):
         super().__post_init__()
-        (self._rhs, central2, central3, self._combine, self._validate, nw, nv, xpad) = build_kernel(self.transport)
+        (self._rhs, central2, central3, self._combine, self._validate, nw, nv, xpad, halo) = build_kernel(self.transport)
         self._has_zu = getattr(self.transport, "zeta_u", None) is not None
         self._phi_max = float(min(self.closure.phi_max, getattr(self.transport, "phi_max", 1.0)))
         box = self.box
@@ -153,22 +153,37 @@ class CompiledModel(Model):
         self._central = None
         if d in (2, 3) and tuple(self.comps) == tuple(range(d)) and self._conv == 0 and box.shape[0] >= 2:
             self._central = central2 if d == 2 else central3
-            nx = box.shape[0]
-            rows = N // nx
-            NP = rows * (nx + 2 * xpad)  # x-rows padded with periodic ghosts
             self._shape = np.array(box.shape, dtype=np.int64)
-            self._bad = np.zeros(rows, np.uint8)
-            self._V = np.zeros((nv, NP))
-            self._CGp = np.zeros((d * d, NP))
-            self._Fp = np.zeros((d * (d + 2), NP))
-            # the default closure's chi and g are computed in the kernel (into these scratch arrays)
+            self._nv, self._xpad, self._halo = nv, xpad, halo
+            self._scratch = {}  # block count -> (block bounds, V, X, CG, F, bad): :meth:`_blocks`
+            # the default closure's chi and g are computed in the kernel
             self._cs_chi = self.closure.kind is ContactClosure.CARNAHAN_STARLING
-            self._chi = np.empty(N)
-            self._g = np.empty(N)
+            self._chi = self._g = np.zeros(1)
         self._W = np.empty((nw, N))
         self._U = np.empty((max(nc, 1), N))
         self._CG = np.empty((max(d * nc, 1), N))
         self._F = np.empty((self.nvar, N))
+
+    def _blocks(self):
+        """The central kernel's blocks for numba's current thread count: ``(bounds, V, X, CG, F, bad)``.
+
+        The blocked axis is the last one (y in 2D, z in 3D); one block per thread, each with its own
+        scratch rows (its planes and the kernel's HALO planes on each side, x-rows padded with periodic
+        ghosts)."""
+        nb = max(1, min(_numba.get_num_threads(), int(self._shape[-1]) // 2))
+        got = self._scratch.get(nb)
+        if got is None:
+            d = self.box.dimension
+            planes = int(self._shape[-1])
+            per = int(self._shape[1]) if d == 3 else 1  # x-rows per plane
+            bounds = np.array([planes * b // nb for b in range(nb + 1)], dtype=np.int64)
+            rows = (int(np.max(np.diff(bounds))) + 2 * self._halo) * per
+            L = int(self._shape[0]) + 2 * self._xpad
+            S = rows * L  # the columns of each block
+            got = (bounds, np.zeros((self._nv, nb * S)), np.zeros((2, nb * S)), np.zeros((d * d, nb * S)),
+                   np.zeros((d * (d + 2), nb * S)), np.zeros(nb, np.uint8))
+            self._scratch[nb] = got
+        return got
 
     def _chi_g(self, n):
         phi = phi_from_n(n)
@@ -186,9 +201,10 @@ class CompiledModel(Model):
                 chi, g = self._chi, self._g
             else:
                 chi, g = self._chi_g(Q[0])
+            blk, V, X, CG, F, bad = self._blocks()
             flag = self._central(Q, chi, g, self._shape, self._dx, float(self.alpha), float(self.gamma), float(self.rhie_chow),
                                  1.0 if self.transfer else 0.0, bool(self.cooling), self._phi_max, self._has_zu, self._cs_chi,
-                                 self._V, self._CGp, self._Fp, dQ, self._bad, self._lim)
+                                 V, X, CG, F, dQ, bad, self._lim, blk)
         else:
             chi, g = self._chi_g(Q[0])
             flag = self._rhs(Q, chi, g, self._plus, self._minus, self._dx, self._comps, float(self.alpha), float(self.gamma),

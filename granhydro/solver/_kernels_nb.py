@@ -621,14 +621,9 @@ def combine(Q0, Q, dQ, a, b, dt, out):
     return out
 
 
-@njit(cache=True, error_model="numpy")
-def combine_scan(Q0, Q, dQ, a, b, dt, out, stats):
-    """:func:`combine`, then the scan of ``out`` that the positivity check and the state validation
-    read (:meth:`granhydro.solver.kernels.CompiledModel.untroubled`): ``stats = [sum e, sum n, min n,
-    max n, min e/n]`` over the cells, ``e = E - |m|^2 / (2 n)`` the internal energy density (a
-    non-finite value anywhere makes the sums non-finite)."""
-    combine(Q0, Q, dQ, a, b, dt, out)
-    nvar, N = out.shape
+@njit(inline="always")
+def _scan_nc(out, stats, nc):
+    N = out.shape[1]
     se = 0.0
     sn = 0.0
     mn = np.inf
@@ -637,9 +632,9 @@ def combine_scan(Q0, Q, dQ, a, b, dt, out, stats):
     for i in range(N):
         n = out[0, i]
         m2 = 0.0
-        for v in range(1, nvar - 1):
+        for v in range(1, nc + 1):
             m2 += out[v, i] * out[v, i]
-        e = out[nvar - 1, i] - 0.5 * m2 / n
+        e = out[nc + 1, i] - 0.5 * m2 / n
         se += e
         sn += n
         mn = min(mn, n)
@@ -650,6 +645,32 @@ def combine_scan(Q0, Q, dQ, a, b, dt, out, stats):
     stats[2] = mn
     stats[3] = mx
     stats[4] = me
+
+
+@njit(cache=True, error_model="numpy", fastmath=True)
+def _scan(out, stats):
+    """``stats = [sum e, sum n, min n, max n, min e/n]`` over the cells of ``out`` (fastmath: reassociated
+    sums and extrema, which LLVM vectorises once the component count is a constant; the hardware still
+    carries a NaN or inf into the sums, which the caller tests)."""
+    nc = out.shape[0] - 2
+    if nc == 2:
+        _scan_nc(out, stats, 2)
+    elif nc == 3:
+        _scan_nc(out, stats, 3)
+    elif nc == 1:
+        _scan_nc(out, stats, 1)
+    else:
+        _scan_nc(out, stats, nc)
+
+
+@njit(cache=True, error_model="numpy")
+def combine_scan(Q0, Q, dQ, a, b, dt, out, stats):
+    """:func:`combine`, then the scan of ``out`` that the positivity check and the state validation
+    read (:meth:`granhydro.solver.kernels.CompiledModel.untroubled`): ``stats = [sum e, sum n, min n,
+    max n, min e/n]`` over the cells, ``e = E - |m|^2 / (2 n)`` the internal energy density (a
+    non-finite value anywhere makes the sums non-finite)."""
+    combine(Q0, Q, dQ, a, b, dt, out)
+    _scan(out, stats)
     return out
 
 

@@ -1,8 +1,8 @@
 """Benchmark of the hydrodynamic solver (printed, not asserted).
 
 1. At 128^2 and 64^3 cells: cell-steps per second of granhydro.solver's SSP-RK3 step with the
-   compiled right-hand side (numerics.kernel = "numba", all threads and one thread; and its generic
-   kernel, the compiled path before the specialised central kernels) and with the
+   compiled right-hand side (numerics.kernel = "numba", all threads and one thread: the specialised
+   central kernels, one parallel region per RHS; and the generic compiled kernel) and with the
    numpy one ("numpy", solver/model.py), beside a baseline measured in the same run: a plain explicit
    numpy finite-volume update of the same equations (np.roll on the structured array, forward Euler,
    one RHS per step).  Interleaved, best of 3, so the ratios hold on a loaded machine.
@@ -252,7 +252,10 @@ def main():
             b, nt = cell_steps(cells, dim, steps, repeats=2 if quick else 3)
             print(f"{f'{cells}^{dim}':>6} {b['numba']:10.3g} {b['numba_1thread']:12.3g} {b['generic']:10.3g} {b['numpy']:10.3g} {b['baseline']:10.3g} "
                   f"{b['numba'] / b['numpy']:12.2f} {b['numba_1thread'] / b['numpy']:11.2f} {b['generic'] / b['numpy']:14.2f} "
-                  f"{b['numba'] / b['baseline']:14.2f}   ({nt} threads; generic: the previous compiled kernel, 2 threads)", flush=True)
+                  f"{b['numba'] / b['baseline']:14.2f}   ({nt} threads; generic: the generic compiled kernel, {nt} threads)", flush=True)
+            print(f"{'':>6} issue 13 target: numba >= 10x numpy -> {b['numba'] / b['numpy']:.1f}x with {nt} threads "
+                  f"({'met' if b['numba'] >= 10 * b['numpy'] else 'NOT met'}), {b['numba_1thread'] / b['numpy']:.1f}x with 1 thread "
+                  f"({'met' if b['numba_1thread'] >= 10 * b['numpy'] else 'NOT met'})", flush=True)
     if 2 in parts:
         print("\n2. time to solution (compiled path; the numpy path's time is estimated from its measured per-step cost)")
         runs = [("cluster_2d.toml", ["domain.cells=128"], 300 if quick else 900),

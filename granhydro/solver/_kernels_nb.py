@@ -4,8 +4,8 @@ Module-level jitted functions so that ``cache=True`` holds across processes; the
 coefficient functions are the globals ``arith`` and ``zeta_u`` (:func:`rhs_for` compiles variants
 bound to others; they are called in the bound functions themselves, never in an inlined helper,
 which would resolve them in this module's globals).  Every expression is written in the order of
-the numpy expression of ``Model.rhs`` it replaces (the central kernels: products with 1/dx except
-in the mass flux; docs in kernels.py).
+the numpy expression of ``Model.rhs`` it replaces (the central kernels: products with 1/dx instead
+of divisions; docs in kernels.py).
 """
 from __future__ import annotations
 
@@ -223,15 +223,18 @@ def _rhs_py(Q, chi, g, plus, minus, dx, comps, alpha, gamma, beta, transfer, coo
 
 # ---------------------------------------------------------------------------------------------
 # the specialised central kernels: 2D and 3D structured grids, every resolved velocity component
-# carried, central convection (the cluster scenes).  Rows of x-cells (x fastest, FiPy's order) are
-# the threaded unit.  The per-cell fields live in padded rows (XPAD ghost cells on each side, filled
-# from the periodic partners), so that every neighbour of the x-faces is an affine offset; cell
-# indices are unsigned (numba adds no negative-index wraparound to unsigned indices, which keeps
-# LLVM from vectorising); each pass is a simple loop over the cells of a row, which LLVM vectorises
-# (checked in the assembly: tests/test_solver_kernels.py).  The face code is one inlined function
-# called with its axis as a literal; each face flux is computed once, into a preallocated face array,
-# and differenced per cell; products with 1/dx and 1/(2 dx) replace divisions.  Equal to the numpy
-# path to round-off (1e-12 relative after 100 steps: tests/test_solver_kernels.py).
+# carried, central convection (the cluster scenes).  One parallel region per evaluation: the grid is
+# cut into blocks of planes along its last axis (y in 2D, z in 3D), one per thread; each block
+# computes its planes of dQ in its own scratch columns, with HALO planes on each side recomputed (so
+# no block waits for another).  Inside a block, the passes run over x-rows (x fastest, FiPy's order):
+# (1) chi and g, primitives, validity, coefficients and sound speed; (2) the cell-centred velocity
+# gradients; (3) every flux of every axis, once per face; (4) flux differences and sources.  The
+# per-cell fields live in x-rows padded with XPAD periodic ghost cells on each side, so that every
+# neighbour is an affine offset, and cell indices are unsigned: numba adds a negative-index
+# wraparound select to signed indices, which kept LLVM from vectorising these loops (in the assembly:
+# AVX2 packed arithmetic with unsigned indices, scalar without).  The face code is one inlined
+# function called with its axis as a literal; products with 1/dx and 1/(2 dx) replace divisions.
+# Equal to the numpy path to round-off (1e-12 relative after 100 steps: tests/test_solver_kernels.py).
 # ---------------------------------------------------------------------------------------------
 #: rows of the central kernels' padded per-cell array V
 _VN, _VU0, _VU1, _VU2, _VP, _VZETA, _VNU, _VETA, _VKAPPA, _VLAM, _VMU, _VCS, _VT, _VEN, _VZU = range(15)
@@ -428,8 +431,8 @@ HALO = 2
 def _central2_py(Q, chi, g, shape, dx, alpha, gamma, beta, transfer, cooling, phi_max, has_zu, cs_chi, V, X, CG, F, dQ, bad, lim, blk):
     """The 2D central right-hand side into dQ and the step-limit maxima into lim; 0, or 1 if a cell is
     invalid (then dQ is not computed).  One parallel region: block b computes the rows blk[b] ..
-    blk[b+1] - 1 of dQ, in its own scratch V[b], CG[b], F[b] holding those rows and HALO rows on each
-    side (recomputed by both neighbouring blocks).  ``cs_chi``: compute the Carnahan-Starling chi, g
+    blk[b+1] - 1 of dQ, in its own scratch columns b * S .. (b + 1) * S - 1 of V, X, CG, F, holding those
+    rows and HALO rows on each side (recomputed by both neighbouring blocks).  ``cs_chi``: compute the Carnahan-Starling chi, g
     in the kernel (else chi, g hold the closure's)."""
     nx, ny = shape[0], shape[1]
     L = nx + 2 * XPAD

@@ -6,13 +6,14 @@ The same semi-discrete equations, faces, Rhie-Chow mass flux, convection options
 cells instead of whole-array numpy expressions.  Two kernels (``solver/_kernels_nb.py``):
 
 * the **specialised central kernels** ``central2`` / ``central3``: a 2D or 3D grid that carries every
-  resolved velocity component, central convection (the cluster scenes).  The threaded unit is an
-  x-row of the structured grid (FiPy's order, x fastest); the face code is one inlined function
-  called with its axis as a literal (LLVM folds the axis tests and unrolls the component loops); each
-  face flux is computed once, into a preallocated face array, and differenced per cell; the
-  per-cell pass runs as simple loops of few stores each (LLVM vectorises those, not one loop with
-  fourteen stores); products with ``1/dx`` replace the divisions except in the mass flux, which stays
-  bit for bit numpy's (``tests/test_equations.py`` compares it exactly);
+  resolved velocity component, central convection (the cluster scenes).  One parallel region per
+  evaluation: blocks of planes along the last axis (y in 2D, z in 3D), one per thread (:meth:`CompiledModel._blocks`),
+  each computing its planes of dQ in its own scratch with two halo planes on each side recomputed;
+  inside a block, passes over x-rows (chi and g of the Carnahan-Starling closure, primitives,
+  validity, coefficients and sound speed; velocity gradients; every face flux once, from one inlined
+  face function called with its axis as a literal; flux differences and sources), on x-rows padded
+  with periodic ghosts and indexed with unsigned integers, which LLVM vectorises; products with
+  ``1/dx`` replace the divisions; the step-limit maxima come from the same fields;
 * the **generic kernel** ``rhs`` for every other case (1D, a subset of the components, upwind/muscl
   dissipation): four passes over cells with neighbour tables, numpy's operation order (bit for bit).
 
@@ -23,9 +24,15 @@ measured 1e-15) and for every option (convection, Rhie-Chow, frame, dimension, c
 The coefficient functions are bound at build time: ``numba.njit(set.arith)`` (and
 ``numba.njit(set.zeta_u)``) of the transport set (:mod:`granhydro.transport`; ``arith(n, T, alpha,
 chi, g, transfer) -> (p, zeta, nu, eta, kappa, lam, mu)``, pure arithmetic and ``sqrt``), the same
-functions ``closures.transport`` calls, so the physics is written once.  The default set's kernels
+functions ``closures.transport`` calls, so the physics is written once; so are the Carnahan-Starling
+``chi`` and ``g`` (``numba.njit`` of ``closures._chi_cs`` / ``_dlnchi_cs``).  The default set's kernels
 are compiled once and cached on disk (:func:`build_kernel`; another set compiles bound copies).
-``chi`` and ``g = d ln chi / d ln n`` come from the closure (numpy, once per evaluation).
+Other closures' ``chi`` and ``g = d ln chi / d ln n`` come from the closure (numpy, once per evaluation).
+
+The SSP stage update is compiled with a scan of its output (sum and extrema of ``n`` and of the
+internal energy): the positivity check (``PositivityLimiter.stage``) and the end-of-step validation
+read it (:meth:`CompiledModel.untroubled`, :meth:`CompiledModel.validate`) instead of a numpy pass;
+a stage it flags goes to the limiter's numpy test and fallback as before.
 
 ``numerics.kernel``: ``"auto"`` (default: numba if it can be imported, else numpy), ``"numba"``
 (an error if numba is missing), ``"numpy"``.  The explicit schemes only: the FiPy IMEX path

@@ -583,10 +583,14 @@ def limits(V, shape, dx, blk, lim):
 
 
 _OPTS = dict(parallel=True, error_model="numpy")
+#: the central kernels also allow reciprocals (``arcp``: ``x / y`` -> ``x * (1 / y)``, a loop-invariant
+#: ``1 / y`` hoisted; no flag that assumes finite values): 12 % off an evaluation at 128^2, and equal to
+#: the numpy path to 1e-15 after 100 steps as before (tests/test_solver_kernels.py)
+_OPTS_CENTRAL = dict(_OPTS, fastmath={"arcp"})
 #: The compiled right-hand sides bound to :data:`arith` (cached on disk): generic, central 2D, central 3D.
 rhs = njit(cache=True, **_OPTS)(_rhs_py)
-central2 = njit(cache=True, **_OPTS)(_central2_py)
-central3 = njit(cache=True, **_OPTS)(_central3_py)
+central2 = njit(cache=True, **_OPTS_CENTRAL)(_central2_py)
+central3 = njit(cache=True, **_OPTS_CENTRAL)(_central3_py)
 
 
 def _bind(py, arith_jit, zeta_u_jit, name):
@@ -602,8 +606,8 @@ def rhs_for(arith_jit, zeta_u_jit=None):
     zeta_u_jit = zeta_u_jit or no_zeta_u
     if arith_jit is arith and zeta_u_jit is zeta_u:
         return rhs, central2, central3
-    return tuple(njit(**_OPTS)(_bind(py, arith_jit, zeta_u_jit, py.__name__ + "_bound"))
-                 for py in (_rhs_py, _central2_py, _central3_py))
+    return tuple(njit(**opts)(_bind(py, arith_jit, zeta_u_jit, py.__name__ + "_bound"))
+                 for py, opts in ((_rhs_py, _OPTS), (_central2_py, _OPTS_CENTRAL), (_central3_py, _OPTS_CENTRAL)))
 
 
 @njit(cache=True, error_model="numpy")

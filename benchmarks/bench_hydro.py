@@ -10,7 +10,8 @@
    phi 0.3, compiled path (stop.wall_time caps them; the line says where each stopped), against the
    numpy path's per-step cost times the steps.
 3. Where a step's time goes (RHS evaluations, stage updates, positivity check, state validation,
-   step rule, writers' per-call cost), compiled and numpy paths, 128^2 and 64^3.
+   step rule, writers' per-call cost), compiled and numpy paths, 128^2 and 64^3 (the compiled stage
+   update includes the scan that its positivity check and validation read).
 4. The Enskog set (its zeta_U div U term): compiled / numpy cell-steps/s at 128^2, same run.
 5. The FiPy IMEX path against the compiled explicit one on the same scene: cluster_2d at 64^2 to
    the same scaled time (s = 20, the linear/early nonlinear phase), wall time and the error of the
@@ -19,7 +20,7 @@
    rule and at 2x its step.
 6. ``--fe``: the forward-Euler baseline's step factor for the solver's shear-rate accuracy (issue 6).
 
-Run:  FIPY_SOLVERS=scipy python benchmarks/bench_hydro.py [--quick] [--fe] [--parts 1,3,4,5] [--threads N]
+Run:  FIPY_SOLVERS=scipy python benchmarks/bench_hydro.py [--quick] [--fe] [--parts 1,3,4,5] [--threads N] [--tts-2d-only]
 """
 from __future__ import annotations
 
@@ -153,11 +154,16 @@ def breakdown(cells, dim, kernel, k=5):
         from granhydro.solver.simulation import _combine as combine
     dQ, _ = m.rhs(Q)
     validate = getattr(m, "validate", m.check)
+    # the limiter's look at a stage and the end-of-step validation, on the stage just computed (compiled path:
+    # both read the stage update's scan; numpy path: PositivityLimiter.troubled and Model.check)
+    Qs = combine(Q, Q, dQ, 0.5, 0.5, 1e-3)
+    pos = 3 * _best_ms(lambda: sim.limiter.stage(combine, Q, Q, dQ, 0.5, 0.5, 1e-3, Qs), k) if sim.limiter else 0.0
+    val = _best_ms(lambda: validate(Qs), k)
     parts = {
         "rhs": 3 * _best_ms(lambda: m.rhs(Q), k),
         "stage update": 3 * _best_ms(lambda: combine(Q, Q, dQ, 0.5, 0.5, 1e-3), k),
-        "positivity check": 3 * _best_ms(lambda: sim.limiter.troubled(Q), k) if sim.limiter else 0.0,
-        "validation": _best_ms(lambda: validate(Q), k),
+        "positivity check": pos,
+        "validation": val,
         "step rule": _best_ms(lambda: sim.step_limits(cached=m.last_check), k),
     }
     total = _best_ms(lambda: sim.take_step(math.inf), max(2, k // 2))
@@ -260,6 +266,8 @@ def main():
         print("\n2. time to solution (compiled path; the numpy path's time is estimated from its measured per-step cost)")
         runs = [("cluster_2d.toml", ["domain.cells=128"], 300 if quick else 900),
                 ("cluster_3d.toml", ["domain.cells=64", "stop.max_phi=0.3"], 240 if quick else 1800)]
+        if "--tts-2d-only" in sys.argv:  # the 64^3 run is long (~20 min on the shared machine)
+            runs = runs[:1]
         for case, ov, wall in runs:
             summ, w, phi = time_to_solution(case, ov, "numba", wall)
             sc = load_scene(case, ov + ["numerics.kernel=numpy", "output.progress=false"])

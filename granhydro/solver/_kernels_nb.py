@@ -446,35 +446,42 @@ def _central2_py(Q, chi, g, shape, dx, alpha, gamma, beta, transfer, cooling, ph
         m = blk[b + 1] - j0 + 2 * H  # local rows: lr <-> global row (j0 - H + lr) mod ny
         ob = b * S + XPAD  # block b's scratch: columns b * S .. (b + 1) * S - 1 of V, X, CG, F
         flag = 0
-        for lr in range(m):
-            qb = _u(((j0 - H + lr) % ny) * nx)
-            rb = _u(lr * L + ob)
-            _chi_row(qb, rb, nx, Q, chi, g, X, cs_chi)
-            for i in range(nx):
-                q = qb + _u(i)
-                c = rb + _u(i)
-                n, T, bad_c = _prim(q, c, 2, Q, V, phi_max)
-                flag |= bad_c
-                _store(c, V, n, T, X[1, c] * transfer, arith(n, T, alpha, X[0, c], X[1, c], transfer))
-            if has_zu:
+        # the passes as a pipeline over the rows (each row's pass 1, then as soon as their inputs exist the
+        # gradients one row behind, the faces two behind, the update three behind), so that a row's
+        # fields are reused while they are in cache; if a cell is invalid the rest is garbage, and unused
+        for t in range(m + 1):
+            if t < m:
+                lr = t
+                qb = _u(((j0 - H + lr) % ny) * nx)
+                rb = _u(lr * L + ob)
+                _chi_row(qb, rb, nx, Q, chi, g, X, cs_chi)
                 for i in range(nx):
                     q = qb + _u(i)
                     c = rb + _u(i)
-                    V[_VZU, c] = zeta_u(Q[0, q], V[_VT, c], alpha, X[0, c], X[1, c], transfer)
-            _ghosts(rb, nx, V, NV, 2, 2)
-        bad[b] = flag
-        if flag == 0:
-            for lr in range(1, m - 1):
+                    n, T, bad_c = _prim(q, c, 2, Q, V, phi_max)
+                    flag |= bad_c
+                    _store(c, V, n, T, X[1, c] * transfer, arith(n, T, alpha, X[0, c], X[1, c], transfer))
+                if has_zu:
+                    for i in range(nx):
+                        q = qb + _u(i)
+                        c = rb + _u(i)
+                        V[_VZU, c] = zeta_u(Q[0, q], V[_VT, c], alpha, X[0, c], X[1, c], transfer)
+                _ghosts(rb, nx, V, NV, 2, 2)
+            lr = t - 1
+            if lr >= 1 and lr <= m - 2:
                 _row_cg(2, _u(lr * L + ob), _u((lr + 1) * L + ob), _u((lr - 1) * L + ob), _u(0), _u(0), nx, V, CG, i2h0, i2h1, 0.0)
-            for lr in range(H - 1, m - H):
+            lr = t - 2
+            if lr >= H - 1 and lr <= m - H - 1:
                 rb = _u(lr * L + ob)
                 if lr >= H:
                     _row_faces(0, 2, rb, rb, rb, rb, nx, V, CG, F, ih0, i2h0, beta * dx[0], beta, cooling)
                 _row_faces(1, 2, rb, _u((lr + 1) * L + ob), _u((lr - 1) * L + ob), _u((lr + 2) * L + ob), nx, V, CG, F,
                            ih1, i2h1, beta * dx[1], beta, cooling)
-            for lr in range(H, m - H):
+            lr = t - 3
+            if lr >= H and lr <= m - H - 1:
                 _row_update(2, _u((j0 - H + lr) * nx), _u(lr * L + ob), _u((lr - 1) * L + ob), _u(0), nx, Q, V, CG, F,
                             ih0, ih1, 0.0, gamma, cooling, has_zu, dQ)
+        bad[b] = flag
     if bad.max() > 0:
         return 1
     limits(V, shape, dx, blk, lim)
@@ -495,32 +502,35 @@ def _central3_py(Q, chi, g, shape, dx, alpha, gamma, beta, transfer, cooling, ph
         mp = blk[b + 1] - k0 + 2 * H  # local planes: lp <-> global plane (k0 - H + lp) mod nz; local row lp * ny + j
         ob = b * S + XPAD  # block b's scratch: columns b * S .. (b + 1) * S - 1 of V, X, CG, F
         flag = 0
-        for lr in range(mp * ny):
-            lp = lr // ny
-            j = lr - lp * ny
-            qb = _u((((k0 - H + lp) % nz) * ny + j) * nx)
-            rb = _u(lr * L + ob)
-            _chi_row(qb, rb, nx, Q, chi, g, X, cs_chi)
-            for i in range(nx):
-                q = qb + _u(i)
-                c = rb + _u(i)
-                n, T, bad_c = _prim(q, c, 3, Q, V, phi_max)
-                flag |= bad_c
-                _store(c, V, n, T, X[1, c] * transfer, arith(n, T, alpha, X[0, c], X[1, c], transfer))
-            if has_zu:
-                for i in range(nx):
-                    q = qb + _u(i)
-                    c = rb + _u(i)
-                    V[_VZU, c] = zeta_u(Q[0, q], V[_VT, c], alpha, X[0, c], X[1, c], transfer)
-            _ghosts(rb, nx, V, NV, 2, 2)
-        bad[b] = flag
-        if flag == 0:
-            for lp in range(1, mp - 1):
+        # the passes as a pipeline over the planes (as in _central2_py)
+        for t in range(mp + 1):
+            if t < mp:
+                lp = t
+                for j in range(ny):
+                    lr = lp * ny + j
+                    qb = _u((((k0 - H + lp) % nz) * ny + j) * nx)
+                    rb = _u(lr * L + ob)
+                    _chi_row(qb, rb, nx, Q, chi, g, X, cs_chi)
+                    for i in range(nx):
+                        q = qb + _u(i)
+                        c = rb + _u(i)
+                        n, T, bad_c = _prim(q, c, 3, Q, V, phi_max)
+                        flag |= bad_c
+                        _store(c, V, n, T, X[1, c] * transfer, arith(n, T, alpha, X[0, c], X[1, c], transfer))
+                    if has_zu:
+                        for i in range(nx):
+                            q = qb + _u(i)
+                            c = rb + _u(i)
+                            V[_VZU, c] = zeta_u(Q[0, q], V[_VT, c], alpha, X[0, c], X[1, c], transfer)
+                    _ghosts(rb, nx, V, NV, 2, 2)
+            lp = t - 1
+            if lp >= 1 and lp <= mp - 2:
                 for j in range(ny):
                     rb = _u((lp * ny + j) * L + ob)
                     _row_cg(3, rb, _u((lp * ny + (j + 1) % ny) * L + ob), _u((lp * ny + (j + ny - 1) % ny) * L + ob),
                             _u(((lp + 1) * ny + j) * L + ob), _u(((lp - 1) * ny + j) * L + ob), nx, V, CG, i2h0, i2h1, i2h2)
-            for lp in range(H - 1, mp - H):
+            lp = t - 2
+            if lp >= H - 1 and lp <= mp - H - 1:
                 for j in range(ny):
                     rb = _u((lp * ny + j) * L + ob)
                     if lp >= H:
@@ -529,11 +539,13 @@ def _central3_py(Q, chi, g, shape, dx, alpha, gamma, beta, transfer, cooling, ph
                                    _u((lp * ny + (j + 2) % ny) * L + ob), nx, V, CG, F, ih1, i2h1, beta * dx[1], beta, cooling)
                     _row_faces(2, 3, rb, _u(((lp + 1) * ny + j) * L + ob), _u(((lp - 1) * ny + j) * L + ob),
                                _u(((lp + 2) * ny + j) * L + ob), nx, V, CG, F, ih2, i2h2, beta * dx[2], beta, cooling)
-            for lp in range(H, mp - H):
+            lp = t - 3
+            if lp >= H and lp <= mp - H - 1:
                 for j in range(ny):
                     _row_update(3, _u(((k0 - H + lp) * ny + j) * nx), _u((lp * ny + j) * L + ob),
                                 _u((lp * ny + (j + ny - 1) % ny) * L + ob), _u(((lp - 1) * ny + j) * L + ob), nx, Q, V, CG, F,
                                 ih0, ih1, ih2, gamma, cooling, has_zu, dQ)
+        bad[b] = flag
     if bad.max() > 0:
         return 1
     limits(V, shape, dx, blk, lim)

@@ -50,7 +50,8 @@ def test_implicit_part_equals_the_dissipative_part_of_the_explicit_rhs(transport
     scale = np.max(np.abs(full), axis=1, keepdims=True)
     np.testing.assert_allclose((full - explicit)[1:-1] / scale[1:-1], Im / scale[1:-1], rtol=0, atol=1e-13)
     np.testing.assert_allclose((full - explicit)[-1] / scale[-1], IE / scale[-1], rtol=0, atol=1e-13)
-    assert np.array_equal(full[0], explicit[0])  # mass has no implicit part
+    # mass has no implicit part (the compiled central kernels' mass flux multiplies by 1/dx: equal to round-off)
+    np.testing.assert_allclose(full[0] / scale[0], explicit[0] / scale[0], rtol=0, atol=1e-13)
     assert np.max(np.abs(IE)) > 0.1 * scale[-1, 0]  # a real test: the implicit part is not negligible
 
 

@@ -149,3 +149,61 @@ def test_the_zeta_u_term_of_the_compiled_path_is_not_negligible():
     rel = np.max(np.abs(with_zu[-1] - without[-1])) / np.max(np.abs(with_zu[-1]))
     assert rel > 1e-6
     assert np.array_equal(with_zu[:-1], without[:-1])
+
+
+@pytest.mark.parametrize("case, cells", [("cluster_2d.toml", 33), ("cluster_2d.toml", 4), ("cluster_3d.toml", 7)])
+def test_central_kernel_blocks_give_the_same_rhs_for_any_thread_count(case, cells):
+    """The central kernels cut the grid into one block of planes per thread, each recomputing its halo
+    planes: one and two threads (uneven blocks at 33 and 7 planes, blocks of two planes at 4) give the
+    same right-hand side and step limits bit for bit, equal to Model.rhs to round-off."""
+    import numba
+
+    from granhydro.solver.model import Model
+
+    if numba.config.NUMBA_NUM_THREADS < 2:
+        pytest.skip("needs two numba threads")
+    sim = build(load_scene(case, [f"domain.cells={cells}", "initial.amplitude=0.1", "numerics.kernel=numba", "output.progress=false"]))
+    m = sim.model
+    assert m._central is not None
+    ref, ref_rate = Model.rhs(m, sim.Q)
+    got = []
+    before = numba.get_num_threads()
+    try:
+        for nt in (1, 2):
+            numba.set_num_threads(nt)
+            dQ, rate = m.rhs(sim.Q)
+            got.append((dQ, rate, m.last_check.lim.copy(), len(m._blocks()[0]) - 1))
+    finally:
+        numba.set_num_threads(before)
+    assert [g[3] for g in got] == [1, 2]  # the block counts
+    assert np.array_equal(got[0][0], got[1][0]) and got[0][1] == got[1][1] and np.array_equal(got[0][2], got[1][2])
+    assert _rel(got[0][0], ref) < 1e-13
+    assert got[0][1] == pytest.approx(ref_rate, rel=1e-13)
+
+
+def test_the_stage_scan_finds_the_cells_the_positivity_check_finds():
+    """CompiledModel.untroubled (from the stage update's scan) says 'no troubled cell' exactly when
+    PositivityLimiter.troubled finds none: a smooth stage, a cold cell, a nearly empty cell, a NaN."""
+    from granhydro.solver.positivity import EPS
+
+    sim = build(load_scene("cluster_2d.toml", ["domain.cells=16", "numerics.kernel=numba", "output.progress=false"]))
+    m, lim = sim.model, sim.limiter
+    dQ, _ = m.rhs(sim.Q)
+    zero = np.zeros_like(dQ)
+    n0 = float(np.mean(sim.Q[0]))
+    cases = {"smooth": None}
+    for name in ("cold", "empty", "nan"):
+        cases[name] = name
+    for name, spoil in cases.items():
+        Q = sim.Q.copy()
+        if spoil == "cold":  # internal energy 1e-9 of the mean temperature's
+            Q[-1, 37] = 0.5 * np.sum(Q[1:-1, 37] ** 2) / Q[0, 37] + 1.5 * Q[0, 37] * 1e-9 * np.mean(m.primitives(sim.Q)[2])
+        elif spoil == "empty":
+            Q[:, 50] *= 1e-9 * n0 / Q[0, 50]
+        elif spoil == "nan":
+            Q[1, 3] = np.nan
+        Qs = m.combine(Q, Q, zero, 0.0, 1.0, 0.0)  # the stage Q itself, through the compiled update and its scan
+        assert np.array_equal(Qs, Q, equal_nan=True)
+        assert m.untroubled(Qs, lim.n_floor, EPS) == (not lim.troubled(Qs).any()) == (spoil is None), name
+    # a stage that is not the last combine output is never declared untroubled from a stale scan
+    assert not m.untroubled(sim.Q.copy(), lim.n_floor, EPS)

@@ -4,8 +4,8 @@ Module-level jitted functions so that ``cache=True`` holds across processes; the
 coefficient functions are the globals ``arith`` and ``zeta_u`` (:func:`rhs_for` compiles variants
 bound to others; they are called in the bound functions themselves, never in an inlined helper,
 which would resolve them in this module's globals).  Every expression is written in the order of
-the numpy expression of ``Model.rhs`` it replaces (the central kernels: products with 1/dx except
-in the mass flux; docs in kernels.py).
+the numpy expression of ``Model.rhs`` it replaces (the central kernels: products with 1/dx instead
+of divisions; docs in kernels.py).
 """
 from __future__ import annotations
 
@@ -16,6 +16,7 @@ import numba
 import numpy as np
 from numba import njit, prange
 
+from .. import closures as _closures
 from ..transport import get_transport
 
 #: The bound per-cell coefficient function: the default transport set's ``arith``, compiled.
@@ -222,266 +223,370 @@ def _rhs_py(Q, chi, g, plus, minus, dx, comps, alpha, gamma, beta, transfer, coo
 
 # ---------------------------------------------------------------------------------------------
 # the specialised central kernels: 2D and 3D structured grids, every resolved velocity component
-# carried, central convection (the cluster scenes' case).  Rows of x-cells (x fastest, FiPy's
-# order) are the threaded unit; the face code is one inlined function called with its axis as a
-# literal, so that LLVM folds the axis tests and unrolls the component loops; no per-stage
-# temporaries (W, U, CG, F are preallocated by the caller); multiplications by 1/dx and 1/(2 dx)
-# instead of divisions (equal to the numpy path to round-off, 1e-12 relative after 100 steps:
-# tests/test_solver_kernels.py).
+# carried, central convection (the cluster scenes).  One parallel region per evaluation: the grid is
+# cut into blocks of planes along its last axis (y in 2D, z in 3D), one per thread; each block
+# computes its planes of dQ in its own scratch columns, with HALO planes on each side recomputed (so
+# no block waits for another).  Inside a block, the passes run over x-rows (x fastest, FiPy's order):
+# (1) chi and g, primitives, validity, coefficients and sound speed; (2) the cell-centred velocity
+# gradients; (3) every flux of every axis, once per face; (4) flux differences and sources.  The
+# per-cell fields live in x-rows padded with XPAD periodic ghost cells on each side, so that every
+# neighbour is an affine offset, and cell indices are unsigned: numba adds a negative-index
+# wraparound select to signed indices, which kept LLVM from vectorising these loops (in the assembly:
+# AVX2 packed arithmetic with unsigned indices, scalar without).  The face code is one inlined
+# function called with its axis as a literal; products with 1/dx and 1/(2 dx) replace divisions.
+# Equal to the numpy path to round-off (1e-12 relative after 100 steps: tests/test_solver_kernels.py).
 # ---------------------------------------------------------------------------------------------
+#: rows of the central kernels' padded per-cell array V
+_VN, _VU0, _VU1, _VU2, _VP, _VZETA, _VNU, _VETA, _VKAPPA, _VLAM, _VMU, _VCS, _VT, _VEN, _VZU = range(15)
+NV = 15
+#: ghost cells on each side of an x-row of V, CG and F
+XPAD = 2
+
+#: the Carnahan-Starling chi and d ln chi / d ln phi of granhydro.closures, compiled (the default closure's
+#: chi and g are computed in the kernel; other closures pass them in)
+_chi_cs = njit(inline="always")(_closures._chi_cs)
+_dlnchi_cs = njit(inline="always")(_closures._dlnchi_cs)
+
+
 @njit(inline="always")
-def _prim(c, Q, U, W, d, phi_max):
-    """Primitives of cell c into U and W: ``(n, T, 1 if the cell is invalid else 0)``."""
+def _u(i):
+    return np.uint64(i)
+
+
+@njit(inline="always")
+def _chi_row(qb, rb, nx, Q, chi, g, X, cs_chi):
+    """chi and g of the cells qb .. qb + nx - 1 into X[0], X[1] at the padded row rb: the
+    Carnahan-Starling ones computed (``cs_chi``), else copied from the closure's arrays chi, g
+    (X apart from V: LLVM vectorises the per-cell pass only if it reads no row of V)."""
+    for i in range(nx):
+        q = qb + _u(i)
+        c = rb + _u(i)
+        if cs_chi:
+            phi = (math.pi / 6.0) * Q[0, q]
+            X[0, c] = _chi_cs(phi)
+            X[1, c] = _dlnchi_cs(phi)
+        else:
+            X[0, c] = chi[q]
+            X[1, c] = g[q]
+
+
+@njit(inline="always")
+def _prim(q, c, d, Q, V, phi_max):
+    """Primitives of cell q (Q's index) into V[:, c] (padded index): ``(n, T, 1 if invalid else 0)``."""
     nvar = d + 2
-    n = Q[0, c]
+    n = Q[0, q]
+    r = 1.0 / n
     kin = 0.0
     fin = 0.0
     for jj in range(d):
-        u = Q[1 + jj, c] / n
-        U[jj, c] = u
+        u = Q[1 + jj, q] * r
+        V[_VU0 + jj, c] = u
         kin += u * u
         fin += u - u  # NaN unless finite
-    en = Q[nvar - 1, c] / n
+    en = Q[nvar - 1, q] * r
     T = (2.0 / 3.0) * (en - 0.5 * kin)
-    W[_T, c] = T
-    W[_EN, c] = en
+    V[_VN, c] = n
+    V[_VT, c] = T
+    V[_VEN, c] = en
     ok = (n > 0.0) & (n < np.inf) & (T > 0.0) & (T < np.inf) & (fin == 0.0) & ((math.pi / 6.0) * n <= phi_max)
     return n, T, 0 if ok else 1
 
 
 @njit(inline="always")
-def _store(c, W, co):
-    """Store the coefficients ``co = arith(...)`` of cell c."""
+def _store(c, V, n, T, gg, co):
+    """The coefficients ``co = arith(...)`` of cell c and its sound speed (``gg = g * transfer``)."""
     p, zeta, nu, eta, kappa, lam, mu = co
-    W[_P, c] = p
-    W[_ZETA, c] = zeta
-    W[_NU, c] = nu
-    W[_ETA, c] = eta
-    W[_KAPPA, c] = kappa
-    W[_LAM, c] = lam
-    W[_MU, c] = mu
-
-
-@njit(inline="always")
-def _speed(c, Q, g, U, W, transfer, d, inv_dx0, inv_dx1, inv_dx2):
-    """Sound speed of cell c and its step-limit terms (CFL sum, diffusivity, ``n nu``)."""
-    n = Q[0, c]
-    T = W[_T, c]
-    p = W[_P, c]
+    V[_VP, c] = p
+    V[_VZETA, c] = zeta
+    V[_VNU, c] = nu
+    V[_VETA, c] = eta
+    V[_VKAPPA, c] = kappa
+    V[_VLAM, c] = lam
+    V[_VMU, c] = mu
     z = p / (n * T) - 1.0
-    gg = g[c] * transfer
     p_n = T * (1.0 + z * (2.0 + gg))
     p_T = n * (1.0 + z)
-    cs = math.sqrt(p_n + (2.0 * T / (3.0 * n * n)) * p_T * p_T)
-    W[_CS, c] = cs
-    s = (cs + abs(U[0, c])) * inv_dx0 + (cs + abs(U[1, c])) * inv_dx1
-    if d == 3:
-        s = s + (cs + abs(U[2, c])) * inv_dx2
-    W[_SCFL, c] = s
-    W[_SD, c] = max((4.0 / 3.0 * W[_ETA, c] + W[_KAPPA, c]) / n, 2.0 * W[_LAM, c] / (3.0 * n))
-    W[_NNU, c] = n * W[_NU, c]
+    V[_VCS, c] = math.sqrt(p_n + (2.0 * T / (3.0 * n * n)) * p_T * p_T)
 
 
 @njit(inline="always")
-def _prims(b, nx, Q, U, W, phi_max, d):
-    """Primitives on the x-row starting at cell b; 1 if a cell of the row is invalid."""
-    flag = 0
-    for i in range(nx):
-        n, T, bad_c = _prim(b + i, Q, U, W, d, phi_max)
-        flag |= bad_c
-    return flag
+def _ghosts(rb, nx, A, rows, left, right):
+    """Periodic x-ghosts of the padded row starting at rb (its first real cell): ``left`` and ``right`` cells."""
+    n = _u(nx)
+    for f in range(rows):
+        if left > 1:
+            A[f, rb - _u(2)] = A[f, rb + n - _u(2)]
+        if left > 0:
+            A[f, rb - _u(1)] = A[f, rb + n - _u(1)]
+        if right > 0:
+            A[f, rb + n] = A[f, rb]
+        if right > 1:
+            A[f, rb + n + _u(1)] = A[f, rb + _u(1)]
 
 
 @njit(inline="always")
-def _face(a, d, c, P, M, PP, Q, U, W, CG, F, h, ih, i2h, bh, beta, cooling):
+def _face(a, d, c, P, M, PP, V, CG, F, ih, i2h, bh, beta, cooling):
     """Every flux through the +a face of cell c (neighbours P = c + e_a, M = c - e_a, PP = c + 2 e_a) into F[a]."""
     nvar = d + 2
     row = a * nvar
-    eta_f = 0.5 * (W[_ETA, c] + W[_ETA, P])
+    eta_f = 0.5 * (V[_VETA, c] + V[_VETA, P])
     dv = 0.0
     for j in range(d):
         if j == a:
-            dv += (U[a, P] - U[a, c]) * ih
+            dv += (V[_VU0 + a, P] - V[_VU0 + a, c]) * ih
         else:
             dv += 0.5 * (CG[j * d + j, c] + CG[j * d + j, P])
-    Ufa = 0.5 * (U[a, c] + U[a, P])
-    Fn = 0.5 * (Q[0, c] + Q[0, P]) * Ufa
-    pc = W[_P, c]
-    pP = W[_P, P]
+    Ufa = 0.5 * (V[_VU0 + a, c] + V[_VU0 + a, P])
+    Fn = 0.5 * (V[_VN, c] + V[_VN, P]) * Ufa
+    pc = V[_VP, c]
+    pP = V[_VP, P]
     if beta > 0.0:
-        # divisions, as numpy: the mass flux is bit-for-bit Model.rhs's (tests/test_equations.py compares it exactly)
-        Fn = Fn - bh / (0.5 * (W[_CS, c] + W[_CS, P])) * ((pP - pc) / h - 0.5 * ((pP - W[_P, M]) / (2.0 * h) + (W[_P, PP] - pc) / (2.0 * h)))
+        Fn = Fn - bh / (0.5 * (V[_VCS, c] + V[_VCS, P])) * ((pP - pc) * ih - 0.5 * ((pP - V[_VP, M]) * i2h + (V[_VP, PP] - pc) * i2h))
     F[row, c] = Fn
     pf = 0.5 * (pc + pP)
-    bulk = 0.5 * (W[_KAPPA, c] + W[_KAPPA, P]) - (2.0 / 3.0) * eta_f
+    bulk = 0.5 * (V[_VKAPPA, c] + V[_VKAPPA, P]) - (2.0 / 3.0) * eta_f
     tau_U = 0.0
     for jj in range(d):
-        gn = (U[jj, P] - U[jj, c]) * ih
+        gn = (V[_VU0 + jj, P] - V[_VU0 + jj, c]) * ih
         if jj == a:
             tau = eta_f * (gn + gn) + bulk * dv
         else:
             tau = eta_f * (gn + 0.5 * (CG[jj * d + a, c] + CG[jj * d + a, P]))
-        Uf = 0.5 * (U[jj, c] + U[jj, P])
+        Uf = 0.5 * (V[_VU0 + jj, c] + V[_VU0 + jj, P])
         Fm = Fn * Uf - tau
         if jj == a:
             Fm = Fm + pf
         F[row + 1 + jj, c] = Fm
         tau_U = tau_U + tau * Uf
-    q = -(0.5 * (W[_LAM, c] + W[_LAM, P])) * ((W[_T, P] - W[_T, c]) * ih)
+    q = -(0.5 * (V[_VLAM, c] + V[_VLAM, P])) * ((V[_VT, P] - V[_VT, c]) * ih)
     if cooling:
-        q = q - (0.5 * (W[_MU, c] + W[_MU, P])) * ((Q[0, P] - Q[0, c]) * ih)
-    F[row + nvar - 1, c] = q - tau_U + Fn * (0.5 * (W[_EN, c] + W[_EN, P])) + pf * Ufa
+        q = q - (0.5 * (V[_VMU, c] + V[_VMU, P])) * ((V[_VN, P] - V[_VN, c]) * ih)
+    F[row + nvar - 1, c] = q - tau_U + Fn * (0.5 * (V[_VEN, c] + V[_VEN, P])) + pf * Ufa
 
 
 @njit(inline="always")
-def _cell_update(c, d, Mx, My, Mz, Q, U, W, CG, F, dx, ih0, ih1, ih2, gamma, cooling, has_zu, dQ):
-    """dQ of cell c: minus the flux differences of every axis, then the sources."""
+def _update(q, c, d, My, Mz, Q, V, CG, F, ih0, ih1, ih2, gamma, cooling, has_zu, dQ):
+    """dQ of cell q (padded index c, -y and -z neighbours My, Mz): minus the flux differences, then the sources."""
     nvar = d + 2
-    r = (0.0 - (F[0, c] - F[0, Mx]) / dx[0]) - (F[nvar, c] - F[nvar, My]) / dx[1]  # mass: as numpy, bit for bit
-    if d == 3:
-        r = r - (F[2 * nvar, c] - F[2 * nvar, Mz]) / dx[2]
-    dQ[0, c] = r
-    for v in range(1, nvar):
+    Mx = c - _u(1)
+    for v in range(nvar):
         r = (0.0 - (F[v, c] - F[v, Mx]) * ih0) - (F[nvar + v, c] - F[nvar + v, My]) * ih1
         if d == 3:
             r = r - (F[2 * nvar + v, c] - F[2 * nvar + v, Mz]) * ih2
         if v == nvar - 1:
             if cooling:
-                n = Q[0, c]
-                T = W[_T, c]
-                r = r - 1.5 * n * W[_ZETA, c] * T
+                n = V[_VN, c]
+                T = V[_VT, c]
+                r = r - 1.5 * n * V[_VZETA, c] * T
                 if has_zu:
                     dv = 0.0
                     for j in range(d):
                         dv += CG[j * d + j, c]
-                    r = r - 1.5 * n * T * W[_ZU, c] * dv
-            r = r + 2.0 * gamma * Q[v, c]
+                    r = r - 1.5 * n * T * V[_VZU, c] * dv
+            r = r + 2.0 * gamma * Q[v, q]
         elif v > 0:
-            r = r + gamma * Q[v, c]
-        dQ[v, c] = r
+            r = r + gamma * Q[v, q]
+        dQ[v, q] = r
 
 
-def _central2_py(Q, chi, g, ipx, imx, ippx, shape, dx, alpha, gamma, beta, transfer, cooling, phi_max, has_zu, W, U, CG, F, dQ, bad):
-    """The 2D central right-hand side into dQ; 0, or 1 if a cell is invalid (then dQ is not computed)."""
+@njit(inline="always")
+def _row_cg(d, rb, ryp, rym, rzp, rzm, nx, V, CG, i2h0, i2h1, i2h2):
+    """Cell-centred central velocity gradients ``CG[b * d + jj] = d_b U_jj`` of a padded row (rb: its first
+    cell; ryp, rym, rzp, rzm: the first cells of its +-y and +-z neighbour rows), and its right x-ghost."""
+    for i in range(nx):
+        c = rb + _u(i)
+        for jj in range(d):
+            CG[jj, c] = (V[_VU0 + jj, c + _u(1)] - V[_VU0 + jj, c - _u(1)]) * i2h0
+            CG[d + jj, c] = (V[_VU0 + jj, ryp + _u(i)] - V[_VU0 + jj, rym + _u(i)]) * i2h1
+            if d == 3:
+                CG[6 + jj, c] = (V[_VU0 + jj, rzp + _u(i)] - V[_VU0 + jj, rzm + _u(i)]) * i2h2
+    _ghosts(rb, nx, CG, d * d, 0, 1)
+
+
+@njit(inline="always")
+def _row_faces(a, d, rb, rp, rm, rpp, nx, V, CG, F, ih, i2h, bh, beta, cooling):
+    """The +a faces of a padded row (a = 0: its x-neighbours; else rp, rm, rpp: the first cells of the
+    rows at +1, -1, +2 along a); a = 0 also fills the left x-ghost of F (the update's -x face)."""
+    if a == 0:
+        for i in range(nx):
+            c = rb + _u(i)
+            _face(0, d, c, c + _u(1), c - _u(1), c + _u(2), V, CG, F, ih, i2h, bh, beta, cooling)
+        _ghosts(rb, nx, F, d + 2, 1, 0)
+    else:
+        for i in range(nx):
+            _face(a, d, rb + _u(i), rp + _u(i), rm + _u(i), rpp + _u(i), V, CG, F, ih, i2h, bh, beta, cooling)
+
+
+@njit(inline="always")
+def _row_update(d, qb, rb, rym, rzm, nx, Q, V, CG, F, ih0, ih1, ih2, gamma, cooling, has_zu, dQ):
+    for i in range(nx):
+        _update(qb + _u(i), rb + _u(i), d, rym + _u(i), rzm + _u(i), Q, V, CG, F, ih0, ih1, ih2, gamma, cooling, has_zu, dQ)
+
+
+#: halo planes of a block (the update of a plane needs the faces of the plane below, which need the
+#: cells up to two planes away)
+HALO = 2
+
+
+def _central2_py(Q, chi, g, shape, dx, alpha, gamma, beta, transfer, cooling, phi_max, has_zu, cs_chi, V, X, CG, F, dQ, bad, lim, blk):
+    """The 2D central right-hand side into dQ and the step-limit maxima into lim; 0, or 1 if a cell is
+    invalid (then dQ is not computed).  One parallel region: block b computes the rows blk[b] ..
+    blk[b+1] - 1 of dQ, in its own scratch columns b * S .. (b + 1) * S - 1 of V, X, CG, F, holding those
+    rows and HALO rows on each side (recomputed by both neighbouring blocks).  ``cs_chi``: compute the Carnahan-Starling chi, g
+    in the kernel (else chi, g hold the closure's)."""
     nx, ny = shape[0], shape[1]
+    L = nx + 2 * XPAD
+    H = HALO
     ih0, ih1 = 1.0 / dx[0], 1.0 / dx[1]
     i2h0, i2h1 = 1.0 / (2.0 * dx[0]), 1.0 / (2.0 * dx[1])
-    for j in prange(ny):
-        b = j * nx
-        bad[j] = _prims(b, nx, Q, U, W, phi_max, 2)
-        for i in range(nx):  # pass 1 in loops of few stores each, so that LLVM vectorises them
-            c = b + i
-            _store(c, W, arith(Q[0, c], W[_T, c], alpha, chi[c], g[c], transfer))
-        if has_zu:
-            for i in range(nx):
-                c = b + i
-                W[_ZU, c] = zeta_u(Q[0, c], W[_T, c], alpha, chi[c], g[c], transfer)
-        for i in range(nx):
-            _speed(b + i, Q, g, U, W, transfer, 2, ih0, ih1, 0.0)
+    nb = blk.shape[0] - 1
+    S = V.shape[1] // nb
+    for b in prange(nb):
+        j0 = blk[b]
+        m = blk[b + 1] - j0 + 2 * H  # local rows: lr <-> global row (j0 - H + lr) mod ny
+        ob = b * S + XPAD  # block b's scratch: columns b * S .. (b + 1) * S - 1 of V, X, CG, F
+        flag = 0
+        # the passes as a pipeline over the rows (each row's pass 1, then as soon as their inputs exist the
+        # gradients one row behind, the faces two behind, the update three behind), so that a row's
+        # fields are reused while they are in cache; if a cell is invalid the rest is garbage, and unused
+        for t in range(m + 1):
+            if t < m:
+                lr = t
+                qb = _u(((j0 - H + lr) % ny) * nx)
+                rb = _u(lr * L + ob)
+                _chi_row(qb, rb, nx, Q, chi, g, X, cs_chi)
+                for i in range(nx):
+                    q = qb + _u(i)
+                    c = rb + _u(i)
+                    n, T, bad_c = _prim(q, c, 2, Q, V, phi_max)
+                    flag |= bad_c
+                    _store(c, V, n, T, X[1, c] * transfer, arith(n, T, alpha, X[0, c], X[1, c], transfer))
+                if has_zu:
+                    for i in range(nx):
+                        q = qb + _u(i)
+                        c = rb + _u(i)
+                        V[_VZU, c] = zeta_u(Q[0, q], V[_VT, c], alpha, X[0, c], X[1, c], transfer)
+                _ghosts(rb, nx, V, NV, 2, 2)
+            lr = t - 1
+            if lr >= 1 and lr <= m - 2:
+                _row_cg(2, _u(lr * L + ob), _u((lr + 1) * L + ob), _u((lr - 1) * L + ob), _u(0), _u(0), nx, V, CG, i2h0, i2h1, 0.0)
+            lr = t - 2
+            if lr >= H - 1 and lr <= m - H - 1:
+                rb = _u(lr * L + ob)
+                if lr >= H:
+                    _row_faces(0, 2, rb, rb, rb, rb, nx, V, CG, F, ih0, i2h0, beta * dx[0], beta, cooling)
+                _row_faces(1, 2, rb, _u((lr + 1) * L + ob), _u((lr - 1) * L + ob), _u((lr + 2) * L + ob), nx, V, CG, F,
+                           ih1, i2h1, beta * dx[1], beta, cooling)
+            lr = t - 3
+            if lr >= H and lr <= m - H - 1:
+                _row_update(2, _u((j0 - H + lr) * nx), _u(lr * L + ob), _u((lr - 1) * L + ob), _u(0), nx, Q, V, CG, F,
+                            ih0, ih1, 0.0, gamma, cooling, has_zu, dQ)
+        bad[b] = flag
     if bad.max() > 0:
         return 1
-    for j in prange(ny):
-        b = j * nx
-        bp = ((j + 1) % ny) * nx
-        bm = ((j + ny - 1) % ny) * nx
-        for i in range(nx):
-            c = b + i
-            for jj in range(2):
-                CG[jj, c] = (U[jj, b + ipx[i]] - U[jj, b + imx[i]]) * i2h0
-                CG[2 + jj, c] = (U[jj, bp + i] - U[jj, bm + i]) * i2h1
-    for j in prange(ny):
-        b = j * nx
-        bp = ((j + 1) % ny) * nx
-        bm = ((j + ny - 1) % ny) * nx
-        bpp = ((j + 2) % ny) * nx
-        for i in range(nx):
-            c = b + i
-            _face(0, 2, c, b + ipx[i], b + imx[i], b + ippx[i], Q, U, W, CG, F, dx[0], ih0, i2h0, beta * dx[0], beta, cooling)
-            _face(1, 2, c, bp + i, bm + i, bpp + i, Q, U, W, CG, F, dx[1], ih1, i2h1, beta * dx[1], beta, cooling)
-    for j in prange(ny):
-        b = j * nx
-        bm = ((j + ny - 1) % ny) * nx
-        for i in range(nx):
-            _cell_update(b + i, 2, b + imx[i], bm + i, 0, Q, U, W, CG, F, dx, ih0, ih1, 0.0, gamma, cooling, has_zu, dQ)
+    limits(V, shape, dx, blk, lim)
     return 0
 
 
-def _central3_py(Q, chi, g, ipx, imx, ippx, shape, dx, alpha, gamma, beta, transfer, cooling, phi_max, has_zu, W, U, CG, F, dQ, bad):
-    """The 3D central right-hand side into dQ; 0, or 1 if a cell is invalid (then dQ is not computed)."""
+def _central3_py(Q, chi, g, shape, dx, alpha, gamma, beta, transfer, cooling, phi_max, has_zu, cs_chi, V, X, CG, F, dQ, bad, lim, blk):
+    """The 3D central right-hand side (as :func:`_central2_py`; the blocks are ranges of z-planes)."""
     nx, ny, nz = shape[0], shape[1], shape[2]
-    R = ny * nz
+    L = nx + 2 * XPAD
+    H = HALO
     ih0, ih1, ih2 = 1.0 / dx[0], 1.0 / dx[1], 1.0 / dx[2]
     i2h0, i2h1, i2h2 = 1.0 / (2.0 * dx[0]), 1.0 / (2.0 * dx[1]), 1.0 / (2.0 * dx[2])
-    for r in prange(R):
-        b = r * nx
-        bad[r] = _prims(b, nx, Q, U, W, phi_max, 3)
-        for i in range(nx):  # pass 1 in loops of few stores each, so that LLVM vectorises them
-            c = b + i
-            _store(c, W, arith(Q[0, c], W[_T, c], alpha, chi[c], g[c], transfer))
-        if has_zu:
-            for i in range(nx):
-                c = b + i
-                W[_ZU, c] = zeta_u(Q[0, c], W[_T, c], alpha, chi[c], g[c], transfer)
-        for i in range(nx):
-            _speed(b + i, Q, g, U, W, transfer, 3, ih0, ih1, ih2)
+    nb = blk.shape[0] - 1
+    S = V.shape[1] // nb
+    for b in prange(nb):
+        k0 = blk[b]
+        mp = blk[b + 1] - k0 + 2 * H  # local planes: lp <-> global plane (k0 - H + lp) mod nz; local row lp * ny + j
+        ob = b * S + XPAD  # block b's scratch: columns b * S .. (b + 1) * S - 1 of V, X, CG, F
+        flag = 0
+        # the passes as a pipeline over the planes (as in _central2_py)
+        for t in range(mp + 1):
+            if t < mp:
+                lp = t
+                for j in range(ny):
+                    lr = lp * ny + j
+                    qb = _u((((k0 - H + lp) % nz) * ny + j) * nx)
+                    rb = _u(lr * L + ob)
+                    _chi_row(qb, rb, nx, Q, chi, g, X, cs_chi)
+                    for i in range(nx):
+                        q = qb + _u(i)
+                        c = rb + _u(i)
+                        n, T, bad_c = _prim(q, c, 3, Q, V, phi_max)
+                        flag |= bad_c
+                        _store(c, V, n, T, X[1, c] * transfer, arith(n, T, alpha, X[0, c], X[1, c], transfer))
+                    if has_zu:
+                        for i in range(nx):
+                            q = qb + _u(i)
+                            c = rb + _u(i)
+                            V[_VZU, c] = zeta_u(Q[0, q], V[_VT, c], alpha, X[0, c], X[1, c], transfer)
+                    _ghosts(rb, nx, V, NV, 2, 2)
+            lp = t - 1
+            if lp >= 1 and lp <= mp - 2:
+                for j in range(ny):
+                    rb = _u((lp * ny + j) * L + ob)
+                    _row_cg(3, rb, _u((lp * ny + (j + 1) % ny) * L + ob), _u((lp * ny + (j + ny - 1) % ny) * L + ob),
+                            _u(((lp + 1) * ny + j) * L + ob), _u(((lp - 1) * ny + j) * L + ob), nx, V, CG, i2h0, i2h1, i2h2)
+            lp = t - 2
+            if lp >= H - 1 and lp <= mp - H - 1:
+                for j in range(ny):
+                    rb = _u((lp * ny + j) * L + ob)
+                    if lp >= H:
+                        _row_faces(0, 3, rb, rb, rb, rb, nx, V, CG, F, ih0, i2h0, beta * dx[0], beta, cooling)
+                        _row_faces(1, 3, rb, _u((lp * ny + (j + 1) % ny) * L + ob), _u((lp * ny + (j + ny - 1) % ny) * L + ob),
+                                   _u((lp * ny + (j + 2) % ny) * L + ob), nx, V, CG, F, ih1, i2h1, beta * dx[1], beta, cooling)
+                    _row_faces(2, 3, rb, _u(((lp + 1) * ny + j) * L + ob), _u(((lp - 1) * ny + j) * L + ob),
+                               _u(((lp + 2) * ny + j) * L + ob), nx, V, CG, F, ih2, i2h2, beta * dx[2], beta, cooling)
+            lp = t - 3
+            if lp >= H and lp <= mp - H - 1:
+                for j in range(ny):
+                    _row_update(3, _u(((k0 - H + lp) * ny + j) * nx), _u((lp * ny + j) * L + ob),
+                                _u((lp * ny + (j + ny - 1) % ny) * L + ob), _u(((lp - 1) * ny + j) * L + ob), nx, Q, V, CG, F,
+                                ih0, ih1, ih2, gamma, cooling, has_zu, dQ)
+        bad[b] = flag
     if bad.max() > 0:
         return 1
-    for r in prange(R):
-        k = r // ny
-        j = r - k * ny
-        b = r * nx
-        byp = (k * ny + (j + 1) % ny) * nx
-        bym = (k * ny + (j + ny - 1) % ny) * nx
-        bzp = (((k + 1) % nz) * ny + j) * nx
-        bzm = (((k + nz - 1) % nz) * ny + j) * nx
-        for i in range(nx):
-            c = b + i
-            for jj in range(3):
-                CG[jj, c] = (U[jj, b + ipx[i]] - U[jj, b + imx[i]]) * i2h0
-                CG[3 + jj, c] = (U[jj, byp + i] - U[jj, bym + i]) * i2h1
-                CG[6 + jj, c] = (U[jj, bzp + i] - U[jj, bzm + i]) * i2h2
-    for r in prange(R):
-        k = r // ny
-        j = r - k * ny
-        b = r * nx
-        byp = (k * ny + (j + 1) % ny) * nx
-        bym = (k * ny + (j + ny - 1) % ny) * nx
-        bypp = (k * ny + (j + 2) % ny) * nx
-        bzp = (((k + 1) % nz) * ny + j) * nx
-        bzm = (((k + nz - 1) % nz) * ny + j) * nx
-        bzpp = (((k + 2) % nz) * ny + j) * nx
-        for i in range(nx):
-            c = b + i
-            _face(0, 3, c, b + ipx[i], b + imx[i], b + ippx[i], Q, U, W, CG, F, dx[0], ih0, i2h0, beta * dx[0], beta, cooling)
-            _face(1, 3, c, byp + i, bym + i, bypp + i, Q, U, W, CG, F, dx[1], ih1, i2h1, beta * dx[1], beta, cooling)
-            _face(2, 3, c, bzp + i, bzm + i, bzpp + i, Q, U, W, CG, F, dx[2], ih2, i2h2, beta * dx[2], beta, cooling)
-    for r in prange(R):
-        k = r // ny
-        j = r - k * ny
-        b = r * nx
-        bym = (k * ny + (j + ny - 1) % ny) * nx
-        bzm = (((k + nz - 1) % nz) * ny + j) * nx
-        for i in range(nx):
-            _cell_update(b + i, 3, b + imx[i], bym + i, bzm + i, Q, U, W, CG, F, dx, ih0, ih1, ih2, gamma, cooling, has_zu, dQ)
+    limits(V, shape, dx, blk, lim)
     return 0
 
 
-@njit(cache=True, fastmath=True)
-def limits(Q, W, lim):
-    """``lim = [sum n nu, sum n, max nu, max sum_a (c+|U_a|)/dx_a, max D]`` of the central kernels' W
-    (reassociated sums: equal to numpy's pairwise sums to round-off)."""
-    N = W.shape[1]
+@njit(cache=True, fastmath=True, error_model="numpy")
+def limits(V, shape, dx, blk, lim):
+    """``lim = [sum n nu, sum n, max nu, max sum_a (c+|U_a|)/dx_a, max D]`` over the real cells of the
+    central kernels' blocks V[b] (reassociated sums: equal to numpy's pairwise sums to round-off)."""
+    d = shape.shape[0]
+    nx = shape[0]
+    per = shape[1] if d == 3 else 1  # rows per plane (the blocks are ranges of planes)
+    L = nx + 2 * XPAD
+    ih0 = 1.0 / dx[0]
+    ih1 = 1.0 / dx[1]
+    ih2 = 1.0 / dx[2] if d == 3 else 0.0
     s = 0.0
     sn = 0.0
-    mnu = W[_NU, 0]
-    mc = W[_SCFL, 0]
-    md = W[_SD, 0]
-    for i in range(N):
-        s += W[_NNU, i]
-        sn += Q[0, i]
-        mnu = max(mnu, W[_NU, i])
-        mc = max(mc, W[_SCFL, i])
-        md = max(md, W[_SD, i])
+    mnu = 0.0
+    mc = 0.0
+    md = 0.0
+    nb = blk.shape[0] - 1
+    S = V.shape[1] // nb
+    for b in range(nb):
+        for lr in range(HALO * per, (blk[b + 1] - blk[b] + HALO) * per):
+            rb = _u(b * S + lr * L + XPAD)
+            for i in range(nx):
+                c = rb + _u(i)
+                n = V[_VN, c]
+                nu = V[_VNU, c]
+                cs = V[_VCS, c]
+                sc = (cs + abs(V[_VU0, c])) * ih0 + (cs + abs(V[_VU1, c])) * ih1
+                if d == 3:
+                    sc = sc + (cs + abs(V[_VU2, c])) * ih2
+                sd = max((4.0 / 3.0 * V[_VETA, c] + V[_VKAPPA, c]) / n, 2.0 * V[_VLAM, c] / (3.0 * n))
+                s += n * nu
+                sn += n
+                mnu = max(mnu, nu)
+                mc = max(mc, sc)
+                md = max(md, sd)
     lim[0] = s
     lim[1] = sn
     lim[2] = mnu
@@ -490,10 +595,14 @@ def limits(Q, W, lim):
 
 
 _OPTS = dict(parallel=True, error_model="numpy")
+#: the central kernels also allow reciprocals (``arcp``: ``x / y`` -> ``x * (1 / y)``, a loop-invariant
+#: ``1 / y`` hoisted; no flag that assumes finite values): 12 % off an evaluation at 128^2, and equal to
+#: the numpy path to 1e-15 after 100 steps as before (tests/test_solver_kernels.py)
+_OPTS_CENTRAL = dict(_OPTS, fastmath={"arcp"})
 #: The compiled right-hand sides bound to :data:`arith` (cached on disk): generic, central 2D, central 3D.
 rhs = njit(cache=True, **_OPTS)(_rhs_py)
-central2 = njit(cache=True, **_OPTS)(_central2_py)
-central3 = njit(cache=True, **_OPTS)(_central3_py)
+central2 = njit(cache=True, **_OPTS_CENTRAL)(_central2_py)
+central3 = njit(cache=True, **_OPTS_CENTRAL)(_central3_py)
 
 
 def _bind(py, arith_jit, zeta_u_jit, name):
@@ -509,8 +618,8 @@ def rhs_for(arith_jit, zeta_u_jit=None):
     zeta_u_jit = zeta_u_jit or no_zeta_u
     if arith_jit is arith and zeta_u_jit is zeta_u:
         return rhs, central2, central3
-    return tuple(njit(**_OPTS)(_bind(py, arith_jit, zeta_u_jit, py.__name__ + "_bound"))
-                 for py in (_rhs_py, _central2_py, _central3_py))
+    return tuple(njit(**opts)(_bind(py, arith_jit, zeta_u_jit, py.__name__ + "_bound"))
+                 for py, opts in ((_rhs_py, _OPTS), (_central2_py, _OPTS_CENTRAL), (_central3_py, _OPTS_CENTRAL)))
 
 
 @njit(cache=True, error_model="numpy")
@@ -528,6 +637,59 @@ def combine(Q0, Q, dQ, a, b, dt, out):
         else:
             for i in range(N):
                 o[i] = q[i] + dt * dq[i]
+    return out
+
+
+@njit(inline="always")
+def _scan_nc(out, stats, nc):
+    N = out.shape[1]
+    se = 0.0
+    sn = 0.0
+    mn = np.inf
+    mx = -np.inf
+    me = np.inf
+    for i in range(N):
+        n = out[0, i]
+        m2 = 0.0
+        for v in range(1, nc + 1):
+            m2 += out[v, i] * out[v, i]
+        e = out[nc + 1, i] - 0.5 * m2 / n
+        se += e
+        sn += n
+        mn = min(mn, n)
+        mx = max(mx, n)
+        me = min(me, e / n)
+    stats[0] = se
+    stats[1] = sn
+    stats[2] = mn
+    stats[3] = mx
+    stats[4] = me
+
+
+@njit(cache=True, error_model="numpy", fastmath=True)
+def _scan(out, stats):
+    """``stats = [sum e, sum n, min n, max n, min e/n]`` over the cells of ``out`` (fastmath: reassociated
+    sums and extrema, which LLVM vectorises once the component count is a constant; the hardware still
+    carries a NaN or inf into the sums, which the caller tests)."""
+    nc = out.shape[0] - 2
+    if nc == 2:
+        _scan_nc(out, stats, 2)
+    elif nc == 3:
+        _scan_nc(out, stats, 3)
+    elif nc == 1:
+        _scan_nc(out, stats, 1)
+    else:
+        _scan_nc(out, stats, nc)
+
+
+@njit(cache=True, error_model="numpy")
+def combine_scan(Q0, Q, dQ, a, b, dt, out, stats):
+    """:func:`combine`, then the scan of ``out`` that the positivity check and the state validation
+    read (:meth:`granhydro.solver.kernels.CompiledModel.untroubled`): ``stats = [sum e, sum n, min n,
+    max n, min e/n]`` over the cells, ``e = E - |m|^2 / (2 n)`` the internal energy density (a
+    non-finite value anywhere makes the sums non-finite)."""
+    combine(Q0, Q, dQ, a, b, dt, out)
+    _scan(out, stats)
     return out
 
 

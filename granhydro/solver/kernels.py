@@ -6,13 +6,14 @@ The same semi-discrete equations, faces, Rhie-Chow mass flux, convection options
 cells instead of whole-array numpy expressions.  Two kernels (``solver/_kernels_nb.py``):
 
 * the **specialised central kernels** ``central2`` / ``central3``: a 2D or 3D grid that carries every
-  resolved velocity component, central convection (the cluster scenes).  The threaded unit is an
-  x-row of the structured grid (FiPy's order, x fastest); the face code is one inlined function
-  called with its axis as a literal (LLVM folds the axis tests and unrolls the component loops); each
-  face flux is computed once, into a preallocated face array, and differenced per cell; the
-  per-cell pass runs as simple loops of few stores each (LLVM vectorises those, not one loop with
-  fourteen stores); products with ``1/dx`` replace the divisions except in the mass flux, which stays
-  bit for bit numpy's (``tests/test_equations.py`` compares it exactly);
+  resolved velocity component, central convection (the cluster scenes).  One parallel region per
+  evaluation: blocks of planes along the last axis (y in 2D, z in 3D), one per thread (:meth:`CompiledModel._blocks`),
+  each computing its planes of dQ in its own scratch with two halo planes on each side recomputed;
+  inside a block, passes over x-rows (chi and g of the Carnahan-Starling closure, primitives,
+  validity, coefficients and sound speed; velocity gradients; every face flux once, from one inlined
+  face function called with its axis as a literal; flux differences and sources), on x-rows padded
+  with periodic ghosts and indexed with unsigned integers, which LLVM vectorises; products with
+  ``1/dx`` replace the divisions; the step-limit maxima come from the same fields;
 * the **generic kernel** ``rhs`` for every other case (1D, a subset of the components, upwind/muscl
   dissipation): four passes over cells with neighbour tables, numpy's operation order (bit for bit).
 
@@ -23,9 +24,15 @@ measured 1e-15) and for every option (convection, Rhie-Chow, frame, dimension, c
 The coefficient functions are bound at build time: ``numba.njit(set.arith)`` (and
 ``numba.njit(set.zeta_u)``) of the transport set (:mod:`granhydro.transport`; ``arith(n, T, alpha,
 chi, g, transfer) -> (p, zeta, nu, eta, kappa, lam, mu)``, pure arithmetic and ``sqrt``), the same
-functions ``closures.transport`` calls, so the physics is written once.  The default set's kernels
+functions ``closures.transport`` calls, so the physics is written once; so are the Carnahan-Starling
+``chi`` and ``g`` (``numba.njit`` of ``closures._chi_cs`` / ``_dlnchi_cs``).  The default set's kernels
 are compiled once and cached on disk (:func:`build_kernel`; another set compiles bound copies).
-``chi`` and ``g = d ln chi / d ln n`` come from the closure (numpy, once per evaluation).
+Other closures' ``chi`` and ``g = d ln chi / d ln n`` come from the closure (numpy, once per evaluation).
+
+The SSP stage update is compiled with a scan of its output (sum and extrema of ``n`` and of the
+internal energy): the positivity check (``PositivityLimiter.stage``) and the end-of-step validation
+read it (:meth:`CompiledModel.untroubled`, :meth:`CompiledModel.validate`) instead of a numpy pass;
+a stage it flags goes to the limiter's numpy test and fallback as before.
 
 ``numerics.kernel``: ``"auto"`` (default: numba if it can be imported, else numpy), ``"numba"``
 (an error if numba is missing), ``"numpy"``.  The explicit schemes only: the FiPy IMEX path
@@ -41,7 +48,7 @@ import os
 
 import numpy as np
 
-from ..closures import phi_from_n
+from ..closures import ContactClosure, phi_from_n
 from .model import Model
 
 #: Valid values of ``numerics.kernel``.
@@ -87,7 +94,7 @@ def resolve(kernel: str) -> str:
 # the compiled functions (granhydro/solver/_kernels_nb.py, imported on first use)
 # ---------------------------------------------------------------------------------------------
 def build_kernel(transport_set=None):
-    """The compiled ``(rhs, central2, central3, combine, validate, limits, NW)`` bound to
+    """The compiled ``(rhs, central2, central3, combine_scan, validate, NW, NV, XPAD, HALO)`` bound to
     ``numba.njit(transport_set.arith)`` (and ``numba.njit(transport_set.zeta_u)`` if the set has one).
 
     ``None`` or the default set: the kernels compiled once and cached on disk by numba.
@@ -107,7 +114,7 @@ def build_kernel(transport_set=None):
             zu = nb.njit(error_model="numpy", inline="always")(ts.zeta_u) if ts.zeta_u is not None else None
             _BOUND[key] = K.rhs_for(nb.njit(error_model="numpy", inline="always")(ts.arith), zu)
         rhs = _BOUND[key]
-    return (*rhs, K.combine, K.validate, K.limits, K.NW)
+    return (*rhs, K.combine_scan, K.validate, K.NW, K.NV, K.XPAD, K.HALO)
 
 
 class CompiledCheck:
@@ -135,7 +142,7 @@ class CompiledModel(Model):
 
     def __post_init__(self):
         super().__post_init__()
-        (self._rhs, central2, central3, self._combine, self._validate, self._limits, nw) = build_kernel(self.transport)
+        (self._rhs, central2, central3, self._combine, self._validate, nw, nv, xpad, halo) = build_kernel(self.transport)
         self._has_zu = getattr(self.transport, "zeta_u", None) is not None
         self._phi_max = float(min(self.closure.phi_max, getattr(self.transport, "phi_max", 1.0)))
         box = self.box
@@ -146,20 +153,44 @@ class CompiledModel(Model):
         self._comps = np.array(self.comps, dtype=np.int64)
         nc = len(self.comps)
         self._conv = _CONV[self.convection]
+        self._lim = np.zeros(5)
+        self._stats = np.zeros(5)
+        self._scanned = None  # the last combine output, which self._stats describe
         # the specialised kernel: a 2D/3D grid carrying every resolved velocity component, central convection
         self._central = None
-        if d in (2, 3) and tuple(self.comps) == tuple(range(d)) and self._conv == 0:
+        if d in (2, 3) and tuple(self.comps) == tuple(range(d)) and self._conv == 0 and box.shape[0] >= 2:
             self._central = central2 if d == 2 else central3
-            nx = box.shape[0]
-            i = np.arange(nx)
-            self._ix = tuple(np.ascontiguousarray((i + s) % nx, dtype=np.int64) for s in (1, -1, 2))  # i+1, i-1, i+2
             self._shape = np.array(box.shape, dtype=np.int64)
-            self._bad = np.zeros(N // nx, np.uint8)
+            self._nv, self._xpad, self._halo = nv, xpad, halo
+            self._scratch = {}  # block count -> (block bounds, V, X, CG, F, bad): :meth:`_blocks`
+            # the default closure's chi and g are computed in the kernel
+            self._cs_chi = self.closure.kind is ContactClosure.CARNAHAN_STARLING
+            self._chi = self._g = np.zeros(1)
         self._W = np.empty((nw, N))
         self._U = np.empty((max(nc, 1), N))
         self._CG = np.empty((max(d * nc, 1), N))
-        self._F = np.empty(((d if self._central is not None else 1) * self.nvar, N))
-        self._lim = np.zeros(5)
+        self._F = np.empty((self.nvar, N))
+
+    def _blocks(self):
+        """The central kernel's blocks for numba's current thread count: ``(bounds, V, X, CG, F, bad)``.
+
+        The blocked axis is the last one (y in 2D, z in 3D); one block per thread, each with its own
+        scratch rows (its planes and the kernel's HALO planes on each side, x-rows padded with periodic
+        ghosts)."""
+        nb = max(1, min(_numba.get_num_threads(), int(self._shape[-1]) // 2))
+        got = self._scratch.get(nb)
+        if got is None:
+            d = self.box.dimension
+            planes = int(self._shape[-1])
+            per = int(self._shape[1]) if d == 3 else 1  # x-rows per plane
+            bounds = np.array([planes * b // nb for b in range(nb + 1)], dtype=np.int64)
+            rows = (int(np.max(np.diff(bounds))) + 2 * self._halo) * per
+            L = int(self._shape[0]) + 2 * self._xpad
+            S = rows * L  # the columns of each block
+            got = (bounds, np.zeros((self._nv, nb * S)), np.zeros((2, nb * S)), np.zeros((d * d, nb * S)),
+                   np.zeros((d * (d + 2), nb * S)), np.zeros(nb, np.uint8))
+            self._scratch[nb] = got
+        return got
 
     def _chi_g(self, n):
         phi = phi_from_n(n)
@@ -171,15 +202,18 @@ class CompiledModel(Model):
     def rhs(self, Q):
         """``(dQ/dt, mean collision rate per particle)`` at Q (validated), as :meth:`Model.rhs`."""
         Q = np.ascontiguousarray(Q, dtype=float)
-        chi, g = self._chi_g(Q[0])
         dQ = np.empty_like(Q)
         if self._central is not None:
-            flag = self._central(Q, chi, g, *self._ix, self._shape, self._dx, float(self.alpha), float(self.gamma),
-                                 float(self.rhie_chow), 1.0 if self.transfer else 0.0, bool(self.cooling), self._phi_max,
-                                 self._has_zu, self._W, self._U, self._CG, self._F, dQ, self._bad)
-            if not flag:
-                self._limits(Q, self._W, self._lim)
+            if self._cs_chi:
+                chi, g = self._chi, self._g
+            else:
+                chi, g = self._chi_g(Q[0])
+            blk, V, X, CG, F, bad = self._blocks()
+            flag = self._central(Q, chi, g, self._shape, self._dx, float(self.alpha), float(self.gamma), float(self.rhie_chow),
+                                 1.0 if self.transfer else 0.0, bool(self.cooling), self._phi_max, self._has_zu, self._cs_chi,
+                                 V, X, CG, F, dQ, bad, self._lim, blk)
         else:
+            chi, g = self._chi_g(Q[0])
             flag = self._rhs(Q, chi, g, self._plus, self._minus, self._dx, self._comps, float(self.alpha), float(self.gamma),
                              float(self.rhie_chow), 1.0 if self.transfer else 0.0, bool(self.cooling), self._conv,
                              self._phi_max, self._has_zu, self._W, self._U, self._CG, self._F, dQ, self._lim)
@@ -192,12 +226,31 @@ class CompiledModel(Model):
         return dQ, rate
 
     def validate(self, Q) -> None:
-        """Raise :class:`StateError` if Q is invalid (compiled test; the message from :meth:`Model.check`)."""
+        """Raise :class:`StateError` if Q is invalid (compiled test; the message from :meth:`Model.check`).
+
+        The last stage computed by :meth:`combine` is judged from its scan, without another pass."""
+        if Q is self._scanned:
+            se, sn, mn, mx, me = self._stats
+            if math.isfinite(se + sn) and mn > 0.0 and me > 0.0 and (math.pi / 6.0) * mx <= self._phi_max:
+                return
         if self._validate(np.ascontiguousarray(Q, dtype=float), len(self.comps), self._phi_max):
             Model.check(self, Q)
 
     def combine(self, Q0, Q, dQ, a, b, dt):
-        return self._combine(Q0, Q, dQ, float(a), float(b), float(dt), np.empty_like(Q))
+        """One SSP stage ``a Q0 + b (Q + dt dQ)`` (compiled), with the scan that :meth:`untroubled` and
+        :meth:`validate` read."""
+        out = self._combine(Q0, Q, dQ, float(a), float(b), float(dt), np.empty_like(Q), self._stats)
+        self._scanned = out
+        return out
+
+    def untroubled(self, Qs, n_floor: float, eps: float) -> bool:
+        """True if no cell of the stage ``Qs`` (the last :meth:`combine` output) is troubled in the sense of
+        :meth:`granhydro.solver.positivity.PositivityLimiter.troubled` (every value finite, ``n > n_floor``,
+        ``T > eps T_mean``), from the stage's scan; False: let the limiter look (also for another array)."""
+        if Qs is not self._scanned:
+            return False
+        se, sn, mn, mx, me = self._stats
+        return math.isfinite(se + sn) and mn > n_floor and me > eps * se / sn
 
     def dt_limits(self, Q, cfl, fourier, collision_dt, cached=None) -> dict:
         if not isinstance(cached, CompiledCheck):

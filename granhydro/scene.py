@@ -34,6 +34,7 @@ __all__ = [
     "Variables",
     "TimeScheme",
     "LinearSolver",
+    "Diffusion",
     "Material",
     "Domain",
     "Initial",
@@ -96,6 +97,13 @@ class TimeScheme(str, enum.Enum):
     EULER = "euler"  # forward Euler, first order (tests of the order only)
     FIPY_IMEX = "fipy_imex"  # FiPy terms, IMEX ARS(2,2,2): implicit diffusion/cooling, explicit convection; second order
     FIPY_EULER = "fipy_euler"  # FiPy terms, IMEX Euler (backward Euler implicit part); first order
+
+
+class Diffusion(str, enum.Enum):
+    """``numerics.diffusion``: how the explicit schemes take the viscous and heat fluxes (granhydro.solver.sts)."""
+
+    EXPLICIT = "explicit"  # in the SSP Runge-Kutta stages, under the diffusion step limit (default)
+    STS = "sts"  # super-time-stepped: RKL2 half steps around the hyperbolic step (Strang), no diffusion step limit
 
 
 class LinearSolver(str, enum.Enum):
@@ -232,12 +240,18 @@ class Numerics:
     # explicit schemes: which implementation of the right-hand side (granhydro.solver.kernels)
     kernel: str = field(default="auto", metadata=_meta("-", doc="auto | numpy | numba: compiled fused right-hand side (auto: numba if importable)"))
     positivity: bool = field(default=True, metadata=_meta("-", doc="explicit schemes: keep n and T positive by a local Rusanov fallback on troubled stages (granhydro.solver.positivity)"))
+    # explicit schemes: super-time-stepped diffusion (granhydro.solver.sts)
+    diffusion: Diffusion = field(default=Diffusion.EXPLICIT, metadata=_meta("-", doc="explicit | sts: viscous and heat fluxes in the RK stages under the diffusion limit, or in RKL2 super-steps around the hyperbolic step (Strang)"))
+    sts_max_stages: int = field(default=40, metadata=_meta("stages", 2, 1000, doc="diffusion = sts: most RKL2 stages per half step (caps dt at fourier (s^2 + s - 2)/2 explicit diffusion limits)"))
 
     def __post_init__(self):
         if self.convection not in ("central", "upwind", "muscl"):
             raise SceneError(f"numerics.convection = {self.convection!r} is not a known scheme; valid: central, upwind, muscl")
         if self.kernel not in ("auto", "numpy", "numba"):
             raise SceneError(f"numerics.kernel = {self.kernel!r} is not known; valid: auto, numpy, numba")
+        if self.diffusion is Diffusion.STS and self.time_scheme.value.startswith("fipy_"):
+            raise SceneError(f"numerics.diffusion = 'sts' needs an explicit numerics.time_scheme (ssprk3, ssprk2, euler), "
+                             f"not {self.time_scheme.value!r} (its diffusion is implicit already); valid: 'explicit'")
 
 
 @dataclass(frozen=True)

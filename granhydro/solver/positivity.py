@@ -70,6 +70,8 @@ class PositivityLimiter:
         self.limited_cells = 0
         self.splits = 0
         self.floored_cells = 0
+        #: False inside the hyperbolic part of a super-time-stepped step (the heat flux is in the diffusive part)
+        self.limit_heat_flux = True
         box = model.box
         self._axes = [(a, model.comps.index(a)) for a in range(box.dimension) if a in model.comps]
 
@@ -114,6 +116,8 @@ class PositivityLimiter:
                 D = face_dissipation(Q, c + np.abs(U[ia]), P, M, "upwind")
                 D = np.where(face[None, :], D, 0.0)
                 dQ -= (D - D[:, M]) / h
+            if not self.limit_heat_flux:
+                continue
             # the Navier-Stokes heat flux of the face (the one Model.rhs uses), limited to free streaming
             q = eq.heat_flux(eq.Faces(box, a), T, n, tr.lam, tr.mu, model.cooling)
             src = q >= 0.0  # the flux leaves cell i (else cell i+1)

@@ -131,6 +131,12 @@ class Simulation:
             from .positivity import PositivityLimiter
 
             self.limiter = PositivityLimiter(self.model, self.n_mean)
+        self.sts = None
+        if scene.numerics.diffusion.value == "sts":  # super-time-stepped diffusion (granhydro.solver.sts)
+            from .sts import SuperTimeStepper, check_scene
+
+            check_scene(self)
+            self.sts = SuperTimeStepper(self)
         self._mode = None
         if Q is None:
             from .initial import initial_state
@@ -233,6 +239,9 @@ class Simulation:
             row["limited_cells"] = self.limiter.limited_cells
             row["step_splits"] = self.limiter.splits
             row["floored_cells"] = self.limiter.floored_cells
+        if self.sts is not None:
+            row["sts_stages"] = self.sts.stages
+            row["sts_splits"] = self.sts.splits
         return row
 
     def snapshot(self):
@@ -301,6 +310,8 @@ class Simulation:
             lim["dt_max"] = nm.dt_max / nu_now
         if self.imex is not None:
             lim = self.imex.limits(lim)
+        if self.sts is not None:
+            lim = self.sts.limits(lim)
         return lim
 
     def advance(self, dt: float, first=None) -> None:
@@ -313,6 +324,8 @@ class Simulation:
         model = self.model
         if self.imex is not None:
             Q, cstage = self.imex.advance(Q0, dt, first)
+        elif self.sts is not None:  # numerics.diffusion = "sts": D(dt/2) H(dt) D(dt/2) (granhydro.solver.sts)
+            Q, cstage = self.sts.step(Q0, dt)
         else:
             Q, cstage = self._ssp_step(Q0, dt, first)
         getattr(model, "validate", model.check)(Q)
@@ -322,23 +335,24 @@ class Simulation:
         self.collisions += cstage
         self.last_dt = dt
 
-    def _ssp_step(self, Q0, dt, first=None, depth=0):
+    def _ssp_step(self, Q0, dt, first=None, depth=0, rhs=None):
         """One SSP-RK step from Q0: ``(Q, collisions per particle)``; with ``numerics.positivity`` every
         stage goes through :class:`granhydro.solver.positivity.PositivityLimiter` (a stage it cannot
         repair splits the step in two halves, up to ``positivity.MAX_SPLITS`` deep)."""
         model, lim = self.model, self.limiter
+        rhs = rhs or model.rhs  # numerics.diffusion = "sts": the hyperbolic part (granhydro.solver.sts)
         combine = getattr(model, "combine", None) or _combine  # the compiled model fuses the stage update
         Q, cstage = Q0, 0.0
         for i, (a, b) in enumerate(self.stages):
-            dQ, rate = first if (i == 0 and first is not None) else model.rhs(Q)
+            dQ, rate = first if (i == 0 and first is not None) else rhs(Q)
             Qs = combine(Q0, Q, dQ, a, b, dt)
             if lim is not None:
                 Qs, ok = lim.stage(combine, Q0, Q, dQ, a, b, dt, Qs)
                 if not ok and depth < _MAX_SPLITS:
                     lim.splits += 1
-                    Qh, c1 = self._ssp_step(Q0, 0.5 * dt, None, depth + 1)
+                    Qh, c1 = self._ssp_step(Q0, 0.5 * dt, None, depth + 1, rhs)
                     model.validate(Qh) if hasattr(model, "validate") else model.check(Qh)
-                    Q2, c2 = self._ssp_step(Qh, 0.5 * dt, None, depth + 1)
+                    Q2, c2 = self._ssp_step(Qh, 0.5 * dt, None, depth + 1, rhs)
                     return Q2, c1 + c2
                 if not ok:
                     Qs = lim.energy_floor(Q, Qs)

@@ -96,6 +96,8 @@ def check_step_rule(sim) -> None:
     scheme = sim.scene.numerics.time_scheme.value
     if scheme.startswith("fipy_"):
         return  # IMEX: diffusion and cooling implicit; its explicit part is bounded by numerics.cfl alone
+    if getattr(sim, "sts", None) is not None:
+        return  # super-time-stepped diffusion: the RKL2 stage count bounds D, numerics.cfl the rest (solver/sts.py)
     lim = sim.step_limits()
     dt = min(lim.values())
     # the step in scaled time: nu_H is constant in the scaled frame, nu_H(t) in physical variables

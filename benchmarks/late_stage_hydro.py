@@ -8,7 +8,9 @@ reached, how it stopped (clean: the closure's limit or the stop time; a state er
 ...), the troubled cells, step splits and energy floors of the limiter, and the in-run cluster
 statistics' onset time against linear theory.
 
-Run:  FIPY_SOLVERS=scipy nice -n 10 python benchmarks/late_stage_hydro.py [dx/l ...] [--wall SECONDS]
+Run:  FIPY_SOLVERS=scipy nice -n 10 python benchmarks/late_stage_hydro.py [dx/l ...] [--wall SECONDS] [--sts]
+(``--sts``: the limited runs once with ``numerics.diffusion = "explicit"`` and once with ``"sts"``, the
+super-time-stepped diffusion of granhydro/solver/sts.py, instead of limiter off/on)
 (printed, not asserted; a shared machine: wall times are loaded, compare within one run)
 """
 from __future__ import annotations
@@ -67,14 +69,17 @@ def main(argv):
         i = argv.index("--wall")
         wall_cap = float(argv[i + 1])
         argv = argv[:i] + argv[i + 2:]
+    sts = "--sts" in argv
+    argv = [a for a in argv if a != "--sts"]
     dxs = [float(x) for x in argv] or [4.0, 2.0, 1.0]
     print("| dx/l (cells) | positivity | stop | clean | s at stop | s at max phi 0.4 | max phi | steps | wall (s) | "
           "troubled cells | splits | floored | onset s (linear) | L/l |")
     print("|---|---|---|---|---|---|---|---|---|---|---|---|---|---|")
     for dx in dxs:
-        for pos in (False, True):
-            r = one(dx, pos, wall_cap)
-            print(f"| {r['dx_l']:.2f} ({r['cells']}) | {'on' if pos else 'off'} | {r['reason']} | {'yes' if r['clean'] else 'NO'} | "
+        runs = [(True, "explicit"), (True, "sts")] if sts else [(False, "explicit"), (True, "explicit")]
+        for pos, diffusion in runs:
+            r = one(dx, pos, wall_cap, [f"numerics.diffusion={diffusion}"])
+            print(f"| {r['dx_l']:.2f} ({r['cells']}) | {'on' if pos else 'off'}{', ' + diffusion if sts else ''} | {r['reason']} | {'yes' if r['clean'] else 'NO'} | "
                   f"{r['s']:.1f} | {r['s04']:.1f} | {r['max_phi']:.3f} | {r['steps']} | {r['wall']:.1f} | {r['limited']} | "
                   f"{r['splits']} | {r['floored']} | {r['onset']:.1f} ({r['onset_lin']:.1f}) | {r['L_l']:.3g} |", flush=True)
 

@@ -25,7 +25,7 @@ def _perturbed(sim, seed=0):
     rng = np.random.default_rng(seed)
     Q = sim.Q.copy()
     Q[0] *= 1.0 + 0.2 * rng.standard_normal(Q[0].shape)
-    Q[1:-1] += 0.1 * rng.standard_normal(Q[1:-1].shape) * Q[0]
+    Q[1:-1] += 0.1 * rng.standard_normal(Q[1:-1].shape) * Q[0]  # (a 1D scene carries one component)
     Q[-1] *= 1.0 + 0.2 * rng.standard_normal(Q[0].shape)
     Q[-1] += 0.5 * np.sum(Q[1:-1] ** 2, axis=0) / Q[0] - 0.5 * np.sum(sim.Q[1:-1] ** 2, axis=0) / sim.Q[0]
     return Q
@@ -145,3 +145,20 @@ def test_beyond_the_closure_the_sts_run_stops_cleanly(tmp_path):
     h = sim.history_columns()
     assert np.max(np.abs(np.asarray(h["mass"]) / h["mass"][0] - 1)) < 1e-12
     assert h["sts_stages"][-1] > 0
+
+
+@pytest.mark.parametrize("case,cells", [("cluster_2d.toml", 16), ("cluster_3d.toml", 8), ("heat_mode_1d.toml", 16),
+                                        ("shear_mode_1d.toml", 16)])
+def test_compiled_diffusive_rhs_equals_the_numpy_reference(case, cells):
+    pytest.importorskip("numba")
+    from granhydro.solver._diffusion_nb import CompiledDiffusion
+
+    sim = build(load_scene(case, [f"domain.cells={cells}"]))
+    Q = _perturbed(sim)
+    cd = CompiledDiffusion(sim.model)
+    for fs in (False, True):
+        ref, dref = diffusive_rhs(sim.model, Q, free_streaming=fs)
+        got, dgot = cd(Q, fs)
+        assert np.max(np.abs(got - ref)) <= 1e-12 * np.max(np.abs(ref)) and abs(dgot / dref - 1) < 1e-14
+    st = build(load_scene(case, [f"domain.cells={cells}", "numerics.diffusion=sts"])).sts
+    assert st._compiled is not None  # the split step uses it on the compiled path

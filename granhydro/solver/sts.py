@@ -125,6 +125,20 @@ class SuperTimeStepper:
         box = sim.box
         self._inv = sum(1.0 / h**2 for h in box.dx)
         self._coef = {}
+        # the compiled D (granhydro/solver/_diffusion_nb.py) on the compiled path with the default transport set
+        self._compiled = None
+        from ..transport import get_transport
+
+        if sim.kernel == "numba" and sim.model.transport is get_transport(None):
+            from ._diffusion_nb import CompiledDiffusion
+
+            self._compiled = CompiledDiffusion(sim.model)
+
+    def diffusive_rhs(self, Q, primitives=None, free_streaming=False):
+        """``(D(Q), D_max)``: compiled where available, else the numpy reference (:mod:`granhydro.solver.diffusion`)."""
+        if self._compiled is not None:
+            return self._compiled(Q, free_streaming)
+        return diffusive_rhs(self.sim.model, Q, primitives=primitives, free_streaming=free_streaming)
 
     # --- the step limits ----------------------------------------------------------------------
     def limits(self, lim: dict) -> dict:
@@ -138,7 +152,7 @@ class SuperTimeStepper:
     # --- D: the RKL2 sweep --------------------------------------------------------------------------
     def _D(self, Q, prim):
         self.stages += 1
-        return diffusive_rhs(self.sim.model, Q, primitives=prim, free_streaming=True)
+        return self.diffusive_rhs(Q, prim, free_streaming=True)
 
     def diffusion(self, Q0, tau: float, depth: int = 0):
         """``Q0`` advanced by ``tau`` under D alone (RKL2), or None if T cannot be kept positive.
@@ -221,7 +235,7 @@ class SuperTimeStepper:
         """``(H(Q), collision rate)``: the full right-hand side (numpy or compiled, validated) minus D."""
         model = self.sim.model
         dQ, rate = model.rhs(Q)
-        L, _ = diffusive_rhs(model, Q)
+        L, _ = self.diffusive_rhs(Q)
         return dQ - L, rate
 
     # --- the split step --------------------------------------------------------------------------

@@ -371,6 +371,12 @@ class Scene:
                     f"{list(self.domain.cells)!r} gives cells of {dx:.3g} sigma: outside the valid range "
                     f"{MIN_CELL_SIGMA} sigma <= dx < inf"
                 )
+        if self.numerics.diffusion is Diffusion.STS:  # the split step of granhydro.solver.sts: periodic free cooling only
+            where = [k for k in ("walls", "drive") if k in self.extensions]
+            if not d or where or self.extensions.get("model", {}).get("level") == "kinetic":
+                raise SceneError(
+                    f"numerics.diffusion = 'sts' needs a periodic freely cooling hydrodynamic scene of dimension >= 1; this one is "
+                    f"{'a kinetic-level' if not where and d else (f'[{where[0]}]' if where else '0D')} scene (valid: 'explicit')")
         if self.output.structure_factor is StructureFactor.ON:  # periodic FFTs of a hydrodynamic run
             where = [k for k in ("walls", "drive") if k in self.extensions]
             if not d or where or self.extensions.get("model", {}).get("level") == "kinetic":

@@ -127,9 +127,10 @@ def test_bad_sts_keys_are_refused(ov, match):
         build(load_scene("shear_mode_1d.toml", ov))
 
 
-def test_sts_refuses_a_homogeneous_scene():
-    with pytest.raises(SceneError, match="numerics.diffusion = 'sts' needs domain.dimension >= 1"):
-        build(load_scene("hcs.toml", ["numerics.diffusion=sts"]))
+@pytest.mark.parametrize("case", ["hcs.toml", "heated_plates_1d.toml", "usf_dilute.toml"])
+def test_sts_refuses_scenes_without_a_periodic_free_cooling_grid(case):
+    with pytest.raises(SceneError, match="numerics.diffusion = 'sts' needs (a periodic freely cooling|an explicit)"):
+        load_scene(case, ["numerics.diffusion=sts"])
 
 
 def test_beyond_the_closure_the_sts_run_stops_cleanly(tmp_path):

@@ -89,6 +89,9 @@ class StepInfo:
 class Simulation:
     """A hydrodynamic run of one scene (build with :func:`build`)."""
 
+    #: numerics.diffusion = "sts": the :class:`granhydro.solver.sts.SuperTimeStepper` (None: explicit diffusion)
+    sts = None
+
     def __new__(cls, scene=None, *args, **kwargs):
         # a driven ([drive]) or walled ([walls]) scene builds its hydro subclass (granhydro.integrators):
         # same interface, same run loop

@@ -96,16 +96,14 @@ def rkl2_ratio(s: int) -> float:
 
 
 def check_scene(sim) -> None:
-    """Refuse (``SceneError``, before any work) a scene the split step does not apply to."""
+    """Refuse (``SceneError``, before any work) a scene the split step does not apply to (the scene
+    refuses walls, drives, the kinetic level and 0D already; this catches a subclass built directly)."""
     from ..scene import SceneError
     from .simulation import Simulation
 
-    if not sim.box.dimension:
-        raise SceneError("numerics.diffusion = 'sts' needs domain.dimension >= 1 (a homogeneous scene has no diffusion); "
-                         "valid here: 'explicit'")
-    if type(sim) is not Simulation:
-        raise SceneError(f"numerics.diffusion = 'sts' is for periodic freely cooling scenes, not a {type(sim).__name__} "
-                         "scene ([drive], [walls]); valid here: 'explicit'")
+    if type(sim) is not Simulation or not sim.box.dimension:
+        raise SceneError(f"numerics.diffusion = 'sts' is for periodic freely cooling scenes of dimension >= 1, not a "
+                         f"{type(sim).__name__} of dimension {sim.box.dimension}; valid here: 'explicit'")
 
 
 class SuperTimeStepper:

@@ -108,11 +108,13 @@ def _rate(case, ov):
     return np.polyfit(h["scaled_time"], np.log(h["mode_amplitude"]), 1)[0], sim
 
 
-@pytest.mark.parametrize("case,cells", [("shear_mode_1d.toml", 32), ("heat_mode_1d.toml", 32), ("shear_mode_1d.toml", 128),
-                                        ("heat_mode_1d.toml", 128)])
-def test_mode_rates_match_the_explicit_scheme(case, cells):
-    ex, _ = _rate(case, [f"domain.cells={cells}"])
-    st, sim = _rate(case, [f"domain.cells={cells}", "numerics.diffusion=sts"])
+@pytest.mark.parametrize("case,cells,kernel", [("shear_mode_1d.toml", 32, "auto"), ("heat_mode_1d.toml", 32, "auto"),
+                                               ("shear_mode_1d.toml", 128, "auto"), ("heat_mode_1d.toml", 128, "auto"),
+                                               ("heat_mode_1d.toml", 32, "numpy")])
+def test_mode_rates_match_the_explicit_scheme(case, cells, kernel):
+    ex, _ = _rate(case, [f"domain.cells={cells}", f"numerics.kernel={kernel}"])
+    st, sim = _rate(case, [f"domain.cells={cells}", "numerics.diffusion=sts", f"numerics.kernel={kernel}"])
+    assert (sim.sts._compiled is None) == (kernel == "numpy")
     assert abs(st / ex - 1.0) < 1e-4
     assert sim.sts.stages > 0 and sim.sts.splits == 0 and sim.sts.step_splits == 0
 

@@ -26,24 +26,33 @@ steps of three full right-hand sides each.
 
 Why RKL2 (and not RKC or an implicit solve): it is explicit (the same face functions, no linear
 solver, no Jacobian of the nonlinear, anisotropic coupled viscous/heat operator with its
-temperature-dependent coefficients, so it runs unchanged in 1D-3D and on the compiled path), it is
-second order with a stability interval ~(s^2)/2 (RKC's is ~0.65 s^2 but needs damping tuned per
-problem), its stability polynomial is bounded by 1 over the whole interval (no damping parameter)
-and its internal stages stay bounded (|R_j| <= 1), which keeps the stages' n and T positive where
-the first-order explicit step would be.  The implicit alternative, FiPy's IMEX path
+temperature-dependent coefficients, so it runs unchanged in 1D-3D and has a compiled twin), it is
+second order with a stability interval ~s^2/2 whose polynomial is bounded by 1 on the whole interval
+without a damping parameter to tune (RKC's interval is ~0.65 s^2 but it needs one).  It is not
+positivity preserving: the safeguards below catch that.  The implicit alternative, FiPy's IMEX path
 (``time_scheme = "fipy_imex"``), exists and is 2-3 orders of magnitude slower per cell-step
 (docs/numerics.md).
 
-**Positivity.** D changes no density.  Every stage's temperature is checked (``T > 0``, finite): a
-half step whose stages go non-positive is redone as two quarter steps, recursively up to
-:data:`MAX_SPLITS` deep, and if that cannot keep T positive the run stops with the model's
-``StateError`` (a clean stop: error checkpoint of the last good state, ``error.txt``).  The H part
-goes through :class:`granhydro.solver.positivity.PositivityLimiter` exactly as the explicit step
-(troubled-cell Rusanov fallback, half-step splits, energy floor); in H its correction adds only the
-Rusanov dissipation (the heat flux is in D).
+**Safeguards.** D changes no density.  In D the face heat flux carries a free-streaming bound
+(:func:`granhydro.solver.diffusion.diffusive_rhs` with ``free_streaming``; ``O((q/q_fs)^4)`` in
+resolved flows).  A sweep is redone as two half sweeps (recursively, :data:`MAX_SPLITS` deep) when a
+stage has ``T <= 0`` or a non-finite velocity, when it would need more than ``sts_max_stages``
+stages, or when a stage's largest diffusivity exceeds :data:`DMAX_GROWTH` times the first stage's (a
+void heating within the sweep, outside the chosen stages' stable interval).  The H part goes through
+:class:`granhydro.solver.positivity.PositivityLimiter` exactly as the explicit step (troubled-cell
+Rusanov fallback, half-step splits, energy floor); in H its correction adds only the Rusanov
+dissipation (the heat flux is in D).  A whole split step that ends in an invalid state is retaken as
+two half steps (:data:`MAX_STEP_SPLITS` deep); then the model's ``StateError`` stops the run cleanly
+(error checkpoint of the last good state, ``error.txt``).
+
+Where it pays: smooth, diffusion-limited runs (fine cells), at the explicit accuracy.  In the late
+cluster stage it does not yet (docs/accuracy.md, "The late stage"): the split lets near-empty voids
+empty further in the inviscid H step, and the D evaluations cost as much as the explicit steps saved.
 
 Counters: :attr:`SuperTimeStepper.stages` (D evaluations), :attr:`SuperTimeStepper.splits` (D
-half-step splits), in the diagnostics CSV as ``sts_stages`` and ``sts_splits``.
+sweep splits), in the diagnostics CSV as ``sts_stages`` and ``sts_splits``;
+:attr:`~SuperTimeStepper.step_splits` (whole-step retakes), :attr:`~SuperTimeStepper.regrown`
+(sweeps split for diffusivity growth), :attr:`~SuperTimeStepper.bad_stages` (sweeps split for T <= 0).
 """
 from __future__ import annotations
 

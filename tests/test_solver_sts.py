@@ -165,3 +165,18 @@ def test_compiled_diffusive_rhs_equals_the_numpy_reference(case, cells):
         assert np.max(np.abs(got - ref)) <= 1e-12 * np.max(np.abs(ref)) and abs(dgot / dref - 1) < 1e-14
     st = build(load_scene(case, [f"domain.cells={cells}", "numerics.diffusion=sts"])).sts
     assert st._compiled is not None  # the split step uses it on the compiled path
+
+
+def test_a_diffusivity_that_outgrows_every_split_stops_the_run_cleanly(tmp_path, monkeypatch):
+    """The void failure of the 2D late stage at dx = 2 l (docs/accuracy.md), forced on a small scene: the
+    sweeps' diffusivity growth test always fails, every split too; the run stops with SimulationError naming
+    the emptiest cell, after writing the error checkpoint of the last good state and error.txt."""
+    from granhydro.output.checkpoint import list_checkpoints
+    from granhydro.solver import sts
+
+    monkeypatch.setattr(sts, "DMAX_GROWTH", -1.0)
+    sim = build(load_scene("shear_mode_1d.toml", ["numerics.diffusion=sts", "output.progress=false"]))
+    with pytest.raises(SimulationError, match="diffusivity grows without bound within a sweep"):
+        sim.run(out=tmp_path / "run", progress=False)
+    assert (tmp_path / "run" / "error.txt").exists() and list_checkpoints(tmp_path / "run")
+    assert sim.step == 0 and sim.sts.splits > 0

@@ -230,11 +230,19 @@ class SuperTimeStepper:
         return None, ~ok
 
     def _diffuse_or_raise(self, Q0, tau):
+        self._failed = None
         Q = self.diffusion(Q0, tau)
         if Q is None:
-            # T non-positive at every split: the model's StateError (field, cell, value of the failing stage), a clean stop
-            self.sim.model.check(self._failed)
-            raise FloatingPointError("super-time-stepped diffusion could not keep T positive")
+            if self._failed is not None:
+                # T non-positive at every split: the model's StateError (field, cell, value of the failing stage)
+                self.sim.model.check(self._failed)
+            # the diffusivity outgrew every split (a near-empty void heating): an unphysical state, a clean stop
+            n = Q0[0]
+            i = int(np.argmin(n))
+            raise FloatingPointError(
+                f"super-time-stepped diffusion: the diffusivity grows without bound within a sweep even at "
+                f"tau = {tau / 2**MAX_SPLITS:.3g} (a near-empty void, n = {n[i] / self.sim.n_mean:.3g} <n> in cell {i}): "
+                "outside Navier-Stokes; numerics.diffusion = 'explicit' resolves it with small steps")
         return Q
 
     # --- H: the full right-hand side minus D ----------------------------------------------------

@@ -243,6 +243,8 @@ class Numerics:
     # explicit schemes: super-time-stepped diffusion (granhydro.solver.sts)
     diffusion: Diffusion = field(default=Diffusion.EXPLICIT, metadata=_meta("-", doc="explicit | sts: viscous and heat fluxes in the RK stages under the diffusion limit, or in RKL2 super-steps around the hyperbolic step (Strang)"))
     sts_max_stages: int = field(default=40, metadata=_meta("stages", 2, 1000, doc="diffusion = sts: most RKL2 stages per half step (caps dt at fourier (s^2 + s - 2)/2 explicit diffusion limits)"))
+    # explicit schemes: free-streaming cap on the diffusivities in voids (granhydro.solver.knudsen)
+    knudsen_cap: float = field(default=0.0, metadata=_meta("dx_min sqrt(T/m) (D_max = C dx_min v_T)", 0.0, 1000.0, doc="0 = off; C > 0: each diffusivity D -> D / (1 + (D/D_max)^4)^(1/4), D_max = C dx_min sqrt(T/m)"))
 
     def __post_init__(self):
         if self.convection not in ("central", "upwind", "muscl"):
@@ -252,6 +254,14 @@ class Numerics:
         if self.diffusion is Diffusion.STS and self.time_scheme.value.startswith("fipy_"):
             raise SceneError(f"numerics.diffusion = 'sts' needs an explicit numerics.time_scheme (ssprk3, ssprk2, euler), "
                              f"not {self.time_scheme.value!r} (its diffusion is implicit already); valid: 'explicit'")
+        if self.knudsen_cap != 0.0:
+            if not (math.isfinite(self.knudsen_cap) and 0.0 < self.knudsen_cap <= 1000.0):
+                raise SceneError(f"numerics.knudsen_cap = {self.knudsen_cap!r} is out of range; valid: 0 (off) or 0 < C <= 1000 "
+                                 f"(D_max = C dx_min sqrt(T/m))")
+            if self.time_scheme.value.startswith("fipy_") or self.diffusion is Diffusion.STS:
+                what = f"numerics.time_scheme = {self.time_scheme.value!r}" if self.time_scheme.value.startswith("fipy_") else "numerics.diffusion = 'sts'"
+                raise SceneError(f"numerics.knudsen_cap = {self.knudsen_cap!r} is not applied with {what}; valid: "
+                                 f"an explicit time_scheme with diffusion = 'explicit', or knudsen_cap = 0")
 
 
 @dataclass(frozen=True)

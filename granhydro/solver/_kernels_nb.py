@@ -18,6 +18,7 @@ from numba import njit, prange
 
 from .. import closures as _closures
 from ..transport import get_transport
+from .knudsen import knudsen_cap as _knudsen_cap
 
 #: The bound per-cell coefficient function: the default transport set's ``arith``, compiled.
 arith = njit(cache=True, error_model="numpy", inline="always")(get_transport().arith)
@@ -28,6 +29,9 @@ def no_zeta_u(n, T, alpha, chi, g, transfer):
     """The first-order cooling coefficient of a set without one (never called: ``has_zu`` is False)."""
     return 0.0
 
+
+#: The Knudsen cap (granhydro.solver.knudsen, the one definition), inlined into the kernels.
+knudsen_cap = njit(cache=True, error_model="numpy", inline="always")(_knudsen_cap)
 
 #: The bound first-order cooling coefficient ``zeta_U`` (the default set has none).
 zeta_u = no_zeta_u
@@ -60,7 +64,7 @@ def _diss(v, i, P, M, PP, Q, a_f, conv):
     return -0.5 * a_f * jump
 
 
-def _rhs_py(Q, chi, g, plus, minus, dx, comps, alpha, gamma, beta, transfer, cooling, conv, phi_max, has_zu, W, U, CG, F, dQ, lim):
+def _rhs_py(Q, chi, g, plus, minus, dx, comps, alpha, gamma, beta, transfer, cooling, conv, phi_max, has_zu, W, U, CG, F, dQ, lim, klen):
     """0 and ``dQ`` (lim = [sum n nu, sum n, max nu, max sum_a (c+|U_a|)/dx_a, max D]), or 1: invalid state."""
     nvar, N = Q.shape
     nc = comps.shape[0]
@@ -84,6 +88,7 @@ def _rhs_py(Q, chi, g, plus, minus, dx, comps, alpha, gamma, beta, transfer, coo
             bad[i] = 1
             continue
         p, zeta, nu, eta, kappa, lam, mu = arith(n, T, alpha, chi[i], g[i], transfer)
+        eta, kappa, lam, mu = knudsen_cap(n, T, eta, kappa, lam, mu, klen)  # klen = inf: unchanged
         W[_P, i] = p
         W[_ZETA, i] = zeta
         W[_NU, i] = nu
@@ -293,9 +298,10 @@ def _prim(q, c, d, Q, V, phi_max):
 
 
 @njit(inline="always")
-def _store(c, V, n, T, gg, co):
-    """The coefficients ``co = arith(...)`` of cell c and its sound speed (``gg = g * transfer``)."""
+def _store(c, V, n, T, gg, co, klen):
+    """The coefficients ``co = arith(...)`` of cell c (Knudsen-capped at ``klen``) and its sound speed (``gg = g * transfer``)."""
     p, zeta, nu, eta, kappa, lam, mu = co
+    eta, kappa, lam, mu = knudsen_cap(n, T, eta, kappa, lam, mu, klen)  # klen = inf: unchanged
     V[_VP, c] = p
     V[_VZETA, c] = zeta
     V[_VNU, c] = nu
@@ -428,7 +434,7 @@ def _row_update(d, qb, rb, rym, rzm, nx, Q, V, CG, F, ih0, ih1, ih2, gamma, cool
 HALO = 2
 
 
-def _central2_py(Q, chi, g, shape, dx, alpha, gamma, beta, transfer, cooling, phi_max, has_zu, cs_chi, V, X, CG, F, dQ, bad, lim, blk):
+def _central2_py(Q, chi, g, shape, dx, alpha, gamma, beta, transfer, cooling, phi_max, has_zu, cs_chi, V, X, CG, F, dQ, bad, lim, blk, klen):
     """The 2D central right-hand side into dQ and the step-limit maxima into lim; 0, or 1 if a cell is
     invalid (then dQ is not computed).  One parallel region: block b computes the rows blk[b] ..
     blk[b+1] - 1 of dQ, in its own scratch columns b * S .. (b + 1) * S - 1 of V, X, CG, F, holding those
@@ -460,7 +466,7 @@ def _central2_py(Q, chi, g, shape, dx, alpha, gamma, beta, transfer, cooling, ph
                     c = rb + _u(i)
                     n, T, bad_c = _prim(q, c, 2, Q, V, phi_max)
                     flag |= bad_c
-                    _store(c, V, n, T, X[1, c] * transfer, arith(n, T, alpha, X[0, c], X[1, c], transfer))
+                    _store(c, V, n, T, X[1, c] * transfer, arith(n, T, alpha, X[0, c], X[1, c], transfer), klen)
                 if has_zu:
                     for i in range(nx):
                         q = qb + _u(i)
@@ -488,7 +494,7 @@ def _central2_py(Q, chi, g, shape, dx, alpha, gamma, beta, transfer, cooling, ph
     return 0
 
 
-def _central3_py(Q, chi, g, shape, dx, alpha, gamma, beta, transfer, cooling, phi_max, has_zu, cs_chi, V, X, CG, F, dQ, bad, lim, blk):
+def _central3_py(Q, chi, g, shape, dx, alpha, gamma, beta, transfer, cooling, phi_max, has_zu, cs_chi, V, X, CG, F, dQ, bad, lim, blk, klen):
     """The 3D central right-hand side (as :func:`_central2_py`; the blocks are ranges of z-planes)."""
     nx, ny, nz = shape[0], shape[1], shape[2]
     L = nx + 2 * XPAD
@@ -516,7 +522,7 @@ def _central3_py(Q, chi, g, shape, dx, alpha, gamma, beta, transfer, cooling, ph
                         c = rb + _u(i)
                         n, T, bad_c = _prim(q, c, 3, Q, V, phi_max)
                         flag |= bad_c
-                        _store(c, V, n, T, X[1, c] * transfer, arith(n, T, alpha, X[0, c], X[1, c], transfer))
+                        _store(c, V, n, T, X[1, c] * transfer, arith(n, T, alpha, X[0, c], X[1, c], transfer), klen)
                     if has_zu:
                         for i in range(nx):
                             q = qb + _u(i)

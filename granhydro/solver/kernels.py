@@ -126,11 +126,9 @@ class CompiledCheck:
         self.model, self.Q, self.lim = model, Q, lim
 
     def __iter__(self):
-        from ..closures import transport
-
         m = self.model
         n, U, T = m.primitives(self.Q)
-        return iter((n, U, T, transport(n, T, m.alpha, m.closure, m.transport)))
+        return iter((n, U, T, m.coefficients(n, T)))
 
 
 _BOUND: dict = {}
@@ -211,12 +209,13 @@ class CompiledModel(Model):
             blk, V, X, CG, F, bad = self._blocks()
             flag = self._central(Q, chi, g, self._shape, self._dx, float(self.alpha), float(self.gamma), float(self.rhie_chow),
                                  1.0 if self.transfer else 0.0, bool(self.cooling), self._phi_max, self._has_zu, self._cs_chi,
-                                 V, X, CG, F, dQ, bad, self._lim, blk)
+                                 V, X, CG, F, dQ, bad, self._lim, blk, float(self.knudsen_length))
         else:
             chi, g = self._chi_g(Q[0])
             flag = self._rhs(Q, chi, g, self._plus, self._minus, self._dx, self._comps, float(self.alpha), float(self.gamma),
                              float(self.rhie_chow), 1.0 if self.transfer else 0.0, bool(self.cooling), self._conv,
-                             self._phi_max, self._has_zu, self._W, self._U, self._CG, self._F, dQ, self._lim)
+                             self._phi_max, self._has_zu, self._W, self._U, self._CG, self._F, dQ, self._lim,
+                             float(self.knudsen_length))
         if flag:
             Model.check(self, Q)  # raises the StateError with field, cell and value
             raise FloatingPointError("compiled kernel flagged an invalid state that Model.check accepts")  # pragma: no cover

@@ -23,7 +23,7 @@ are conserved to round-off).
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -31,6 +31,7 @@ from .. import equations as eq
 from ..closures import Closure, phi_from_n, transport
 from ..transport import TransportSet, get_transport
 from .convection import face_dissipation
+from .knudsen import knudsen_cap
 from .mesh import PeriodicBox
 
 AXES = ("x", "y", "z")
@@ -54,6 +55,7 @@ class Model:
     rhie_chow: float = 0.25
     convection: str = "central"  # numerics.convection (granhydro.solver.convection)
     transport: TransportSet | str | None = None  # material.transport (granhydro.transport); None: kinetic_model
+    knudsen_length: float = math.inf  # numerics.knudsen_cap * dx_min (sigma; inf: off): granhydro.solver.knudsen
 
     def __post_init__(self):
         self.transport = get_transport(self.transport)
@@ -96,7 +98,7 @@ class Model:
     def rhs(self, Q):
         """``(dQ/dt, mean collision rate per particle)`` at state Q (validated first)."""
         n, U, T = self.check(Q)
-        tr = transport(n, T, self.alpha, self.closure, self.transport)
+        tr = self.coefficients(n, T)
         nc = len(self.comps)
         dQ = np.zeros_like(Q)
         box = self.box
@@ -134,6 +136,14 @@ class Model:
         self.last_check = (n, U, T, tr)
         return dQ, rate
 
+    def coefficients(self, n, T):
+        """The transport coefficients at (n, T), capped at free streaming (:func:`granhydro.solver.knudsen.knudsen_cap`) if on."""
+        tr = transport(n, T, self.alpha, self.closure, self.transport)
+        if self.knudsen_length < math.inf:
+            eta, kappa, lam, mu = knudsen_cap(n, T, tr.eta, tr.kappa, tr.lam, tr.mu, self.knudsen_length)
+            tr = replace(tr, eta=eta, kappa=kappa, lam=lam, mu=mu)
+        return tr
+
     def zeta_u(self, n, T):
         """The set's first-order cooling coefficient ``zeta_U`` at (n, T) (cells; 0 if the set has none)."""
         if self.transport.zeta_u is None:
@@ -155,7 +165,7 @@ class Model:
         """Step limits at Q (``cached``: the ``(n, U, T, tr)`` of a just-evaluated :meth:`rhs` at Q)."""
         if cached is None:
             n, U, T = self.check(Q)
-            tr = transport(n, T, self.alpha, self.closure, self.transport)
+            tr = self.coefficients(n, T)
         else:
             n, U, T, tr = cached
         lim = {"collision": collision_dt / float(np.max(tr.nu))}

@@ -48,7 +48,6 @@ from __future__ import annotations
 import numpy as np
 
 from .. import equations as eq
-from ..closures import transport
 from .convection import face_dissipation
 
 #: Relative floors of n (against the mean density) and T (against the mean temperature) below which a cell is troubled.
@@ -103,7 +102,7 @@ class PositivityLimiter:
         """``-div`` of the Rusanov dissipation on every face of ``cells`` (bool per cell), at the stage input Q."""
         model, box = self.model, self.model.box
         n, U, T = model.primitives(Q)
-        tr = transport(n, T, model.alpha, model.closure, model.transport)
+        tr = model.coefficients(n, T)  # the coefficients Model.rhs uses (Knudsen-capped if on)
         c = model.sound_speed(n, T, tr)
         dQ = np.zeros_like(Q)
         e_int = 1.5 * n * T

@@ -115,10 +115,12 @@ class Simulation:
         self.kernel = ("numpy" if scene.numerics.time_scheme.value.startswith("fipy_") or not scene.domain.dimension
                        else _resolve_kernel(scene.numerics.kernel))
         ModelClass = Model
+        from .knudsen import knudsen_length
         if self.kernel == "numba":  # the compiled fused right-hand side (granhydro.solver.kernels)
             from .kernels import CompiledModel as ModelClass
         self.model = ModelClass(self.box, self.comps, self.alpha, self.closure, gamma, scene.numerics.rhie_chow,
-                                convection=scene.numerics.convection, transport=self.transport)
+                                convection=scene.numerics.convection, transport=self.transport,
+                                knudsen_length=knudsen_length(scene.numerics.knudsen_cap, self.box.dx))
         self.imex = None
         if scene.numerics.time_scheme.value.startswith("fipy_"):  # the FiPy implicit path (fipy_terms.py)
             from .fipy_terms import FipyIMEX

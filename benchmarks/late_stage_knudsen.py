@@ -1,0 +1,79 @@
+"""The late cluster stage with and without the Knudsen cap on the diffusivities (issue 13).
+
+Restarts a late-stage checkpoint (e.g. ``granhydro run cluster_3d.toml stop.max_phi=1`` stopped at
+s = 198) with ``numerics.knudsen_cap = C`` (0: the explicit run as before), steps until max phi reaches
+the closure's limit (the case's ``material.phi_max``, or the closure default), a state error, or
+``--wall`` seconds, and prints per block: s, max phi, the step dt* and the CFL / diffusion / collision
+limits (scaled), the limiter's troubled cells and splits, and at the end s per wall minute.
+
+Run:  FIPY_SOLVERS=scipy nice -n 10 python benchmarks/late_stage_knudsen.py CHECKPOINT.npz [--wall S]
+      [--cap C] [key=value ...]
+Run the cap and the explicit baseline (--cap 0) in the same session, same thread count: compare
+their s per wall minute (a same-run ratio; absolute rates on a loaded machine mean little).
+"""
+from __future__ import annotations
+
+import sys
+import time
+from pathlib import Path
+
+from granhydro.output.checkpoint import load_checkpoint
+from granhydro.scene import load_scene
+from granhydro.solver.simulation import Simulation
+
+
+def main(argv):
+    wall, cap = 600.0, 0.0
+    for flag in ("--wall", "--cap"):
+        if flag in argv:
+            i = argv.index(flag)
+            val = float(argv[i + 1])
+            argv = argv[:i] + argv[i + 2:]
+            wall, cap = (val, cap) if flag == "--wall" else (wall, val)
+    ck, over = argv[0], argv[1:]
+    arrays, _ = load_checkpoint(ck)
+    case = Path(ck).parent.parent / "case.toml"
+    sc = load_scene(str(case), ["stop.max_phi=1", f"numerics.knudsen_cap={cap}", *over])
+    sim = Simulation.from_state(sc, arrays)
+    phi_stop = min(sim.closure.phi_max, sim.model.transport.phi_max)
+    nu = sim.nu_ref
+    lim_obj = sim.limiter
+    s0, t0 = sim.scaled_time, time.perf_counter()
+    print(f"# {ck}: {sc.domain.dimension}D {sim.box.shape}, s = {s0:.2f}, knudsen_cap = {cap}, stop at max phi {phi_stop}, "
+          f"wall cap {wall} s, overrides {over}", flush=True)
+    print("| steps | s | max phi | dt* | cfl* | diffusion* | collision* | binding | troubled | splits | floors | wall (s) | s per wall min |")
+    print("|---|---|---|---|---|---|---|---|---|---|---|---|---|")
+    steps, tb, reason = 0, t0, "wall cap"
+
+    def row(lim, dt):
+        lc = (lim_obj.limited_cells, lim_obj.splits, lim_obj.floored_cells) if lim_obj else (0, 0, 0)
+        w = time.perf_counter() - t0
+        print(f"| {steps} | {sim.scaled_time:.3f} | {sim.max_phi():.4f} | {dt * nu:.3e} | {lim['cfl'] * nu:.3e} | "
+              f"{lim['diffusion'] * nu:.3e} | {lim['collision'] * nu:.3e} | {min(lim, key=lim.get)} | {lc[0]} | {lc[1]} | "
+              f"{lc[2]} | {w:.0f} | {60.0 * (sim.scaled_time - s0) / max(w, 1e-9):.3f} |", flush=True)
+
+    lim, dt = sim.step_limits(), 0.0
+    while time.perf_counter() - t0 < wall:
+        first = sim.model.rhs(sim.Q)
+        lim = sim.step_limits(cached=sim.model.last_check)
+        dt = min(lim.values())  # as Simulation.take_step
+        try:
+            sim.advance(dt, first=first)
+        except Exception as exc:  # a state error: report it, keep the rates so far
+            reason = f"{type(exc).__name__}: {exc}"
+            break
+        steps += 1
+        if sim.max_phi() >= phi_stop:
+            reason = f"max phi {sim.max_phi():.4f} >= {phi_stop} (closure limit)"
+            break
+        if time.perf_counter() - tb > min(60.0, wall / 10):
+            row(lim, dt)
+            tb = time.perf_counter()
+    row(lim, dt)
+    w = time.perf_counter() - t0
+    print(f"# stopped: {reason}; s {s0:.2f} -> {sim.scaled_time:.3f}, {steps} steps, {w:.0f} s wall, "
+          f"{60.0 * (sim.scaled_time - s0) / w:.3f} s per wall minute", flush=True)
+
+
+if __name__ == "__main__":
+    main(sys.argv[1:])

@@ -10,7 +10,6 @@
 """
 from __future__ import annotations
 
-import dataclasses
 import math
 
 import numpy as np
@@ -19,17 +18,10 @@ import pytest
 from granhydro.closures import transport
 from granhydro.scene import SceneError, load_scene
 from granhydro.solver import build
-from granhydro.solver.knudsen import RECOMMENDED, knudsen_cap
+from granhydro.solver.knudsen import RECOMMENDED, capped_transport_set, knudsen_cap
 from granhydro.stability import LinearHCS
 
 TOL = 1e-12
-
-
-def _capped_set(ts, length):
-    def arith(n, T, alpha, chi, g, transfer):
-        p, zeta, nu, eta, kappa, lam, mu = ts.arith(n, T, alpha, chi, g, transfer)
-        return (p, zeta, nu, *knudsen_cap(n, T, eta, kappa, lam, mu, length))
-    return dataclasses.replace(ts, arith=arith)
 
 
 def _mode_changes(case, C):
@@ -41,7 +33,7 @@ def _mode_changes(case, C):
     lin = sc.linear()
     box, cells = sc.box_sigma(), sc.domain.shape()
     dx = min(b / c for b, c in zip(box, cells))
-    capped = LinearHCS(m.alpha, m.phi, m.closure_obj, _capped_set(m.transport_obj, C * dx))
+    capped = LinearHCS(m.alpha, m.phi, m.closure_obj, capped_transport_set(m.transport_obj, C * dx))
     k = 2.0 * math.pi * np.arange(1, 5) / (box[0] / lin.l)  # box modes m = 1..4 (units 1/l)
     scale = 0.5 * lin.zeta_star
     s0, s1 = lin.shear(k), capped.shear(k)

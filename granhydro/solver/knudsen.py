@@ -41,6 +41,20 @@ def knudsen_cap(n, T, eta, kappa, lam, mu, length):
     return eta * f_tau, kappa * f_tau, lam * f_q, mu * f_q
 
 
+def capped_transport_set(ts, length: float):
+    """The transport set ``ts`` with its coefficients capped at ``length`` (for the linear theory at the mean
+    state: the linearised capped fluxes carry the cap's factor at the mean state only, its derivatives
+    multiplying a gradient are second order).  ``length = inf``: ``ts`` itself."""
+    if not length < math.inf:
+        return ts
+    import dataclasses
+
+    def arith(n, T, alpha, chi, g, transfer):
+        p, zeta, nu, eta, kappa, lam, mu = ts.arith(n, T, alpha, chi, g, transfer)
+        return (p, zeta, nu, *knudsen_cap(n, T, eta, kappa, lam, mu, length))
+    return dataclasses.replace(ts, arith=arith)
+
+
 def knudsen_length(cap: float, dx) -> float:
     """``C dx_min`` (sigma), or ``inf`` for ``cap = 0`` (off)."""
     return float(cap) * float(min(dx)) if cap and cap > 0.0 and len(dx) else math.inf

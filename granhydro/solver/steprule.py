@@ -49,6 +49,11 @@ def _state_temperature(sim) -> float:
 def spectrum(sim, ntheta: int = 129) -> np.ndarray:
     """Eigenvalues (units nu_H) of the linearised discrete operator on grid wave numbers."""
     lin = sim.scene.linear()
+    if getattr(sim.model, "knudsen_length", math.inf) < math.inf:  # numerics.knudsen_cap: the capped coefficients (granhydro.solver.knudsen)
+        from ..stability import LinearHCS
+        from .knudsen import capped_transport_set
+
+        lin = LinearHCS(lin.alpha, lin.phi, lin.closure, capped_transport_set(lin.transport, sim.model.knudsen_length))
     box = sim.box
     dx = np.asarray(box.dx) / lin.l  # in l
     theta = np.linspace(0.0, math.pi, ntheta)[1:]

@@ -18,7 +18,7 @@ import pytest
 from granhydro.closures import transport
 from granhydro.scene import SceneError, load_scene
 from granhydro.solver import build
-from granhydro.solver.knudsen import RECOMMENDED, capped_transport_set, knudsen_cap
+from granhydro.solver.knudsen import LINEAR_SAFE, capped_transport_set, knudsen_cap
 from granhydro.stability import LinearHCS
 
 TOL = 1e-12
@@ -44,7 +44,7 @@ def _mode_changes(case, C):
     return float(np.max(shear)), float(np.max(heat))
 
 
-@pytest.mark.parametrize("case, C", [("cluster_2d.toml", RECOMMENDED), ("cluster_3d.toml", RECOMMENDED), ("cluster_3d.toml", 8.0)])
+@pytest.mark.parametrize("case, C", [("cluster_2d.toml", LINEAR_SAFE), ("cluster_3d.toml", LINEAR_SAFE), ("cluster_3d.toml", 8.0)])
 def test_recommended_cap_leaves_the_linear_shear_and_heat_modes_alone(case, C):
     shear, heat = _mode_changes(case, C)
     assert shear < 1e-4 and heat < 1e-4

@@ -45,7 +45,7 @@ def _no_diffusion(monkeypatch):
 @pytest.mark.parametrize("case,cells,transport", [("cluster_2d.toml", 16, "kinetic_model"), ("cluster_3d.toml", 8, "kinetic_model"),
                                                   ("cluster_2d.toml", 16, "enskog")])
 def test_full_rhs_is_hyperbolic_plus_diffusive(case, cells, transport, monkeypatch):
-    ov = [f"domain.cells={cells}", f"material.transport={transport}"]
+    ov = [f"domain.cells={cells}", f"material.transport={transport}", "numerics.knudsen_cap=0"]  # (sts has no Knudsen cap)
     num = build(load_scene(case, ov + ["numerics.kernel=numpy"]))
     Q = _perturbed(num)
     full_np, _ = num.model.rhs(Q)
@@ -156,14 +156,14 @@ def test_compiled_diffusive_rhs_equals_the_numpy_reference(case, cells):
     pytest.importorskip("numba")
     from granhydro.solver._diffusion_nb import CompiledDiffusion
 
-    sim = build(load_scene(case, [f"domain.cells={cells}"]))
+    sim = build(load_scene(case, [f"domain.cells={cells}", "numerics.knudsen_cap=0"]))  # (sts has no Knudsen cap)
     Q = _perturbed(sim)
     cd = CompiledDiffusion(sim.model)
     for fs in (False, True):
         ref, dref = diffusive_rhs(sim.model, Q, free_streaming=fs)
         got, dgot = cd(Q, fs)
         assert np.max(np.abs(got - ref)) <= 1e-12 * np.max(np.abs(ref)) and abs(dgot / dref - 1) < 1e-14
-    st = build(load_scene(case, [f"domain.cells={cells}", "numerics.diffusion=sts"])).sts
+    st = build(load_scene(case, [f"domain.cells={cells}", "numerics.diffusion=sts", "numerics.knudsen_cap=0"])).sts
     assert st._compiled is not None  # the split step uses it on the compiled path
 
 

@@ -60,10 +60,10 @@ def knudsen_length(cap: float, dx) -> float:
     return float(cap) * float(min(dx)) if cap and cap > 0.0 and len(dx) else math.inf
 
 
-#: The recommended ``numerics.knudsen_cap``: the smallest power of two that moves the heat- and shear-mode
+#: The ``numerics.knudsen_cap`` that leaves the linear regime alone: the smallest power of two that moves the heat- and shear-mode
 #: rates of the cluster-forming box modes (m = 1..4) by < 1e-4 (relative, or in units of zeta*/2 where a rate
 #: crosses 0) at the shipped cluster resolutions: cases/cluster_2d.toml, 128^2 at dx = 1.26 l, needs 16;
 #: cases/cluster_3d.toml, 40^3 at dx = 2.5 l, passes at 8 (tests/test_knudsen_cap.py).  At the mean state the
 #: thermal diffusivity is ``lam/(n c_v) ~ 2 l v_T``, so a cap ``C dx v_T`` leaves the bulk alone only for
 #: ``C dx >> 2 l`` (about ``C dx >= 20 l``): C = 2 moves the 3D heat mode by 2 %.
-RECOMMENDED = 16.0
+LINEAR_SAFE = 16.0

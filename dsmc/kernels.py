@@ -1016,11 +1016,12 @@ def ntc_stage_next(base, v, x, start, count, chi_cell, w_coll, dt, alpha, plan=N
 
 @njit(nogil=True, cache=True)
 def _enskog_cells(rs, v, x, start, count, inv_dx, shape, chi_cell, w_coll, bound, chi_nb, vmax_cell, dt, alpha,
-                  parent, coll_sums, record, c0, c1, out):
+                  parent, coll_sums, record, c0, c1, out, reverse=False):
     """The Enskog candidates of cells ``c0 .. c1 - 1`` (contact-point partners, per-cell bounds ``bound`` = ``B_c``, see the module text).  ``vmax_cell`` is
     raised in place when a collision makes a particle faster than its cell's maximum, so that the
     partner-cell test ``chi_nb n_cell (vmax_cp - v_i.w)`` stays an upper bound of the rate.
-    Adds (candidates, accepted, violations, energy) to ``out[0:4]``, raises ``out[4]``."""
+    Adds (candidates, accepted, violations, energy) to ``out[0:4]``, raises ``out[4]``.  ``reverse``: the cells in
+    descending order (see :func:`enskog_stage`)."""
     d = x.shape[0]
     h = 0.5 * (1.0 + alpha)
     e_coef = 0.25 * (1.0 - alpha * alpha)
@@ -1033,7 +1034,8 @@ def _enskog_cells(rs, v, x, start, count, inv_dx, shape, chi_cell, w_coll, bound
     v0 = v[0]
     v1 = v[1]
     v2 = v[2]
-    for c in range(c0, c1):
+    for ci in range(c0, c1):
+        c = c0 + c1 - 1 - ci if reverse else ci
         Nc = count[c]
         if Nc == 0:
             continue
@@ -1143,19 +1145,20 @@ def _enskog_cells(rs, v, x, start, count, inv_dx, shape, chi_cell, w_coll, bound
 
 @njit(cache=True, nogil=True, parallel=True)
 def _enskog_strips(states, v, x, start, count, inv_dx, shape, chi_cell, w_coll, bound, chi_nb, vmax_cell, dt, alpha,
-                   parent, coll_sums, record, nstrips, stats):
+                   parent, coll_sums, record, nstrips, stats, reverse):
     nc = count.shape[0]
     rows_per = shape[x.shape[0] - 1]
     stride = nc // rows_per  # cells per row of the slowest axis (strips are contiguous cell ranges)
     ncol = 1 if nstrips == 1 else 2
-    for colour in range(ncol):
+    for cc in range(ncol):
+        colour = ncol - 1 - cc if reverse else cc  # reversed: the mirror image (nstrips is even: colours swap)
         for k in prange((nstrips - colour + ncol - 1) // ncol):
             sidx = colour + ncol * k
             rs = states[sidx]
             c0 = (sidx * rows_per // nstrips) * stride
             c1 = ((sidx + 1) * rows_per // nstrips) * stride
             _enskog_cells(rs, v, x, start, count, inv_dx, shape, chi_cell, w_coll, bound, chi_nb, vmax_cell, dt, alpha,
-                          parent, coll_sums, record, c0, c1, stats[sidx])
+                          parent, coll_sums, record, c0, c1, stats[sidx], reverse)
 
 
 def enskog_stage_threaded(base, v, x, start, count, inv_dx, shape, chi_cell, w_coll, bound, chi_nb, vmax_cell, dt,
@@ -1165,7 +1168,8 @@ def enskog_stage_threaded(base, v, x, start, count, inv_dx, shape, chi_cell, w_c
     A strip is at least ``2 R + subcells + 1`` cell rows high (``R = ceil(sigma / dx)``: a partner lies
     at most ``R`` rows from its particle), so two strips of one colour never touch the same particle nor
     the same output cell; the colours run one after the other and the strips of a colour in parallel,
-    each on its own random sub-stream: the result does not depend on the number of threads.
+    each on its own random sub-stream: the result does not depend on the number of threads.  The sweep
+    direction is a coin per call, as in :func:`enskog_stage` (the same cell sweep).
     ``subcells``: collision cells per output cell along an axis.  ``vmax_cell`` is not changed (a working
     copy is raised when a collision makes a particle faster than its cell's maximum).  Returns
     ``(candidates, accepted, violations, energy_lost, max_speed2, omega_max)``.
@@ -1181,9 +1185,10 @@ def enskog_stage_threaded(base, v, x, start, count, inv_dx, shape, chi_cell, w_c
         nstrips = 1
     stats = np.zeros((nstrips, 6))
     vwork = np.array(vmax_cell, dtype=float)
+    reverse = bool(np.asarray(base, dtype=np.uint64)[3] >> np.uint64(63))  # the sweep direction, as enskog_stage
     with _Threads(v.shape[1]):
         _enskog_strips(unit_states(base, nstrips), v, x, start, count, inv_dx, shape, chi_cell, float(w_coll), bound, chi_nb, vwork,
-                       float(dt), float(alpha), parent, coll_sums, bool(record), nstrips, stats)
+                       float(dt), float(alpha), parent, coll_sums, bool(record), nstrips, stats, reverse)
     tot = stats.sum(axis=0)
     omax = 4.0 * math.pi * float(np.max(bound)) * dt if bound.size else 0.0
     return (int(tot[0]), int(tot[1]), int(tot[2]), float(tot[3]), float(stats[:, 4].max()), omax)
@@ -1362,11 +1367,12 @@ def _refresh_cell(v0, v1, v2, sp, start, count, cc, P, Qc, Qe, M, parent, oshape
 
 @njit(nogil=True, cache=True)
 def _enskog_local_cells(rs, v, x, start, count, inv_dx, shape, chi_cell, w_coll, chib, nb, M, Qe, Qc, P, sp, parent,
-                        oshape, Ro, dt, alpha, coll_sums, record, c0, c1, out):
+                        oshape, Ro, dt, alpha, coll_sums, record, c0, c1, out, reverse=False):
     """The Enskog candidates of collision cells ``c0 .. c1 - 1`` with the bounds of the block comment above.
     Adds (candidates, accepted, violations, energy) to ``out[0:4]``, raises ``out[4]`` (max speed^2) and
     ``out[5]`` (``omega_max``: twice the largest per-particle candidate rate times ``dt``, the paper's
-    ``omega`` at the bound, as ``4 pi B dt`` of :func:`enskog_stage_threaded`)."""
+    ``omega`` at the bound, as ``4 pi B dt`` of :func:`enskog_stage_threaded`).  ``reverse``: the cells in
+    descending order (see :func:`enskog_stage`)."""
     d = x.shape[0]
     h = 0.5 * (1.0 + alpha)
     e_coef = 0.25 * (1.0 - alpha * alpha)
@@ -1380,7 +1386,8 @@ def _enskog_local_cells(rs, v, x, start, count, inv_dx, shape, chi_cell, w_coll,
     v0 = v[0]
     v1 = v[1]
     v2 = v[2]
-    for c in range(c0, c1):
+    for ci in range(c0, c1):
+        c = c0 + c1 - 1 - ci if reverse else ci
         Nc = count[c]
         if Nc == 0:
             continue
@@ -1564,19 +1571,20 @@ def _enskog_local_cells(rs, v, x, start, count, inv_dx, shape, chi_cell, w_coll,
 
 @njit(cache=True, nogil=True, parallel=True)
 def _enskog_local_strips(states, v, x, start, count, inv_dx, shape, chi_cell, w_coll, chib, nb, M, Qe, Qc, P, sp,
-                         parent, oshape, Ro, dt, alpha, coll_sums, record, nstrips, stats):
+                         parent, oshape, Ro, dt, alpha, coll_sums, record, nstrips, stats, reverse):
     nc = count.shape[0]
     rows_per = shape[x.shape[0] - 1]
     stride = nc // rows_per
     ncol = 1 if nstrips == 1 else 2
-    for colour in range(ncol):
+    for cc in range(ncol):
+        colour = ncol - 1 - cc if reverse else cc  # reversed: the mirror image (nstrips is even: colours swap)
         for k in prange((nstrips - colour + ncol - 1) // ncol):
             sidx = colour + ncol * k
             rs = states[sidx]
             c0 = (sidx * rows_per // nstrips) * stride
             c1 = ((sidx + 1) * rows_per // nstrips) * stride
             _enskog_local_cells(rs, v, x, start, count, inv_dx, shape, chi_cell, w_coll, chib, nb, M, Qe, Qc, P, sp,
-                                parent, oshape, Ro, dt, alpha, coll_sums, record, c0, c1, stats[sidx])
+                                parent, oshape, Ro, dt, alpha, coll_sums, record, c0, c1, stats[sidx], reverse)
 
 
 @njit(cache=True, nogil=True)
@@ -1608,8 +1616,16 @@ def enskog_stage(base, v, x, start, count, inv_dx, shape, chi_cell, w_coll, dt, 
     collision rows along the slowest axis in two colours, each at least ``(4 R_o + 2) subcells + 1`` rows high
     (``R_o = ceil(sigma / dx_out)``: a partner's output cell lies within ``R_o`` output rows and a bound is raised
     over ``R_o`` more), so strips of one colour never touch the same particle, bound or output cell; each strip
-    on its own random sub-stream (the result does not depend on the number of threads).  Returns ``(candidates,
-    accepted, violations, energy_lost, max_speed2, omega_max)``."""
+    on its own random sub-stream (the result does not depend on the number of threads).
+
+    The sweep direction is drawn per call (a bit of ``base``): the cells (and the colours) in ascending or in
+    descending order, mirror images of each other.  Cells are collided one after the other within a step, so a
+    particle met as a partner may already have collided in this step; with one fixed order that splitting error
+    has a direction: an elastic equilibrium box at phi 0.3 carried a collisional heat flux along the sweep of
+    5.9e-3 per collision at step 0.1 (3.1e-3 at 0.05, 11.8e-3 at 0.2: first order in the step; Pxx is 0.59
+    per collision), in this stage and in :func:`enskog_stage_threaded` alike.  Drawn per call it averages
+    out (tests/test_dsmc_enskog_stage.py).  Returns ``(candidates, accepted, violations, energy_lost, max_speed2,
+    omega_max)``."""
     d = x.shape[0]
     nc = count.shape[0]
     N = v.shape[1]
@@ -1629,6 +1645,7 @@ def enskog_stage(base, v, x, start, count, inv_dx, shape, chi_cell, w_coll, dt, 
     if nstrips < 2:
         nstrips = 1
     stats = np.zeros((nstrips, 6))
+    reverse = bool(np.asarray(base, dtype=np.uint64)[3] >> np.uint64(63))  # the sweep direction: a fair coin
     with _Threads(N):
         _enskog_cell_sums(v, start, count, sp, P, Q)
         _out_cell_max(Q, count, chi_cell, parent, omax5)
@@ -1638,7 +1655,7 @@ def enskog_stage(base, v, x, start, count, inv_dx, shape, chi_cell, w_coll, dt, 
         _out_neighbourhood(M, Qe, oshape, Ro, True)  # raise M only above its smallest value around
         _enskog_local_strips(unit_states(base, nstrips), v, x, start, count, inv_dx, shape, chi_cell, float(w_coll),
                              np.ascontiguousarray(nbh[4]), np.ascontiguousarray(nbh[3]), M, Qe, Q, P, sp, parent, oshape,
-                             Ro, float(dt), float(alpha), coll_sums, bool(record), nstrips, stats)
+                             Ro, float(dt), float(alpha), coll_sums, bool(record), nstrips, stats, reverse)
     tot = stats.sum(axis=0)
     return (int(tot[0]), int(tot[1]), int(tot[2]), float(tot[3]), float(stats[:, 4].max()), float(stats[:, 5].max()))
 

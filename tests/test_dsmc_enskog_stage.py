@@ -166,3 +166,58 @@ def test_the_bound_holds_at_a_long_step(K, conf):
     # about 25 collisions per particle within one step: bounds raised many times during the sweep
     _, cand, viol = _samples(K, conf, _new, 10.0, range(3))
     assert cand > 0 and viol == 0
+
+
+def _equilibrium_1d(K, seed, n_part=10000, length=6.0, out=6, sub=2, phi=0.3):
+    """A fresh elastic equilibrium state of a 1D box (uniform positions, unit Maxwellian), sorted, with its tables."""
+    rng = np.random.default_rng(seed)
+    x = rng.random((1, n_part)) * length
+    v = rng.normal(size=(3, n_part))
+    nc = out * sub
+    shape = np.array([nc], dtype=np.int64)
+    lengths = np.array([length])
+    inv_dx = shape / lengths
+    xs, vs = np.empty_like(x), np.empty_like(v)
+    cell_tmp, cell = np.empty(n_part, np.int64), np.empty(n_part, np.int64)
+    count, start = np.empty(nc, np.int64), np.empty(nc, np.int64)
+    K.stream_and_sort(x, v, 0.0, lengths, inv_dx, shape, xs, vs, cell_tmp, cell, count, start)
+    n = 6.0 * phi / math.pi
+    chi = np.full(nc, (1.0 - 0.5 * phi) / (1.0 - phi) ** 3)  # Carnahan-Starling
+    return dict(x=xs, v=vs, start=start, count=count, inv_dx=inv_dx, shape=shape, chi=chi, w_coll=n * nc / n_part,
+                parent=np.arange(nc) // sub, oshape=(out,), odx=(length / out,), sub=sub)
+
+
+def test_the_sweep_has_no_direction(K):
+    """In an elastic equilibrium box the collisional heat flux vanishes: the stage may not carry one along its sweep.
+
+    Cells collide one after the other, so a partner may already have collided in the step; with one order the
+    stage carries a heat flux along it (before the sweep direction was drawn per call: q_x = +5.9e-3 per collision
+    at 0.1 collisions per particle and step, first order in the step, in the engine).  The direction is the top
+    bit of the base state's last word (uniform: :func:`dsmc.kernels.seed_state`).  Here about 0.55 collisions per
+    particle in one step from fresh states, each stepped once in either direction: the two offsets are mirror
+    images (their sum within 4 standard errors of 0); before the coin both were the ascending sweep and the sum was
+    +0.065 +- 0.004 per collision (15 standard errors; now -0.008 +- 0.004).  Errors from the spread over 30 seeds."""
+    top = np.uint64(1) << np.uint64(63)
+    rows = []
+    for s in range(30):
+        c = _equilibrium_1d(K, 500 + s)
+        base = K.seed_state(np.random.default_rng(900 + s))
+        q = []
+        for bit in (np.uint64(0), top):
+            b = base.copy()
+            b[3] = (b[3] & ~top) | bit
+            cs = np.zeros((9, 6))
+            r = K.enskog_stage(b, c["v"].copy(), c["x"], c["start"], c["count"], c["inv_dx"], c["shape"], c["chi"],
+                               c["w_coll"], 0.055, 1.0, c["parent"], cs, True, c["oshape"], c["odx"], c["sub"])
+            assert r[2] == 0 and r[1] > 0.25 * 10000 / 2
+            q.append(cs.sum(axis=1)[6:9] / r[1])
+        rows.append([*q[0], *q[1]])
+    a = np.array(rows)
+    up, down = a[:, :3], a[:, 3:]
+    se = lambda z: z.std(axis=0, ddof=1) / math.sqrt(len(z))  # noqa: E731
+    both = up + down
+    # each direction alone carries q along its sweep (the check has the power to see it) ...
+    assert up[:, 0].mean() > 4 * se(up)[0] and down[:, 0].mean() < -4 * se(down)[0], (up.mean(axis=0), down.mean(axis=0))
+    # ... and the two are mirror images: no direction left, nor a transverse flux
+    assert np.all(np.abs(both.mean(axis=0)) < 4 * se(both)), (both.mean(axis=0), se(both))
+    assert se(both)[0] < 0.25 * up[:, 0].mean()

@@ -40,40 +40,50 @@ def test_dsmc_section_validated():
 def test_elastic_equilibrium_pressure_and_collision_frequency(phi):
     """p = n T (1 + 4 phi chi) from kinetic + collisional transfer; frequency 24 phi chi sqrt(T) / sqrt(pi)."""
     sc = dsmc_scene(uniform_case(1.0, phi, 6.0, 6), "particles = 10000\nsubcells = 2\nseed = 11\n")
-    sim = SceneDSMC(sc)
-    B = 10
-    sim.sampler = CellSampler(sim.out_grid.ncells, B, sim.n_mean, sim.w_out)
-    steps = 60
-    sim.sampler.reset(steps)
-    for _ in range(steps):
-        sim.step()
-        sim.sample()
+    # errors from R independent replicas (seeds 11 .. 20), not from blocks of one run: the collisional transfer
+    # of one box is correlated over a few mean free times (10 steps each; lag correlations ~0.02 out to ~30
+    # steps), so 10 blocks of 6 steps of one run had block errors too small.  Elastic phi 0.3, 1e4 particles,
+    # rms of z = mean / error of the six odd components (P_xy P_xz P_yz q_y q_z; q_x then had a sweep offset,
+    # see below): 1.27 +- 0.02 over 400 windows of 10 x 6 steps for the previous stage, 1.31 +- 0.02 for
+    # enskog_stage, against 1.13 for independent blocks (t with 9 dof); 10 replicas of 6 steps: 1.19 +- 0.06
+    # over 40 disjoint groups of seeds (P_xy .. q_z).
+    R, steps = 10, 6
     chi = float(get_closure("carnahan_starling").chi(phi))
-    # pressure: box average per block (blocks of 6 steps ~ 0.6 collisions per particle: nearly independent)
-    per_block = []
-    for b in range(B):
-        f = CellSampler._fields(sim.sampler.sums[b], int(sim.sampler.steps[b]), sim.n_mean, sim.w_out)
-        per_block.append([f["p_star"].mean(), f["P_collisional_diag"].mean(),
-                          *f["P_collisional_off"].mean(axis=1), *f["q_collisional"].mean(axis=1)])
-    per_block = np.array(per_block)
-    p_mean, pc_mean = per_block[:, :2].mean(axis=0)
-    p_err, pc_err = per_block[:, :2].std(axis=0, ddof=1) / math.sqrt(B)
+    per_replica, collisions, per_particle, time = [], 0, 0.0, 0.0
+    for r in range(R):
+        sim = SceneDSMC(sc, replica=r)
+        sim.sampler = CellSampler(sim.out_grid.ncells, 1, sim.n_mean, sim.w_out)
+        sim.sampler.reset(steps)
+        for _ in range(steps):
+            sim.step()
+            sim.sample()
+        f = CellSampler._fields(sim.sampler.sums[0], int(sim.sampler.steps[0]), sim.n_mean, sim.w_out)
+        per_replica.append([f["p_star"].mean(), f["P_collisional_diag"].mean(),
+                            *f["P_collisional_off"].mean(axis=1), *f["q_collisional"].mean(axis=1)])
+        collisions += sim.collisions
+        per_particle += sim.collisions_per_particle
+        time += sim.time
+        assert sim.counters.violations == 0
+    per_replica = np.array(per_replica)
+    p_mean, pc_mean = per_replica[:, :2].mean(axis=0)
+    p_err, pc_err = per_replica[:, :2].std(axis=0, ddof=1) / math.sqrt(R)
     # equilibrium is isotropic and at rest: off-diagonal collisional stress (xy xz yz) and collisional
-    # heat flux (x y z) vanish, box means per component within 4 standard errors over the blocks
-    odd = per_block[:, 2:]
-    odd_mean, odd_err = odd.mean(axis=0), odd.std(axis=0, ddof=1) / math.sqrt(B)
+    # heat flux (x y z) vanish, box means per component within 4 standard errors over the replicas.  (The
+    # collision stage draws its sweep direction per step: with one fixed sweep q_x was +5.9e-3 per collision
+    # at this step, about +1.3 errors here on average; tests/test_dsmc_enskog_stage.py.)
+    odd = per_replica[:, 2:]
+    odd_mean, odd_err = odd.mean(axis=0), odd.std(axis=0, ddof=1) / math.sqrt(R)
     assert np.all(odd_err > 0) and np.all(np.abs(odd_mean) < 4 * odd_err), (odd_mean, odd_err)
     T = 1.0  # elastic: the energy is conserved exactly, T = T0 = 1 (p* is p / (n T))
     assert abs(p_mean - (1 + 4 * phi * chi) * T) < 4 * p_err, (p_mean, p_err, 1 + 4 * phi * chi)
     assert abs(pc_mean - 4 * phi * chi * T) < 4 * pc_err
     assert p_err < 0.01 * p_mean  # the check can fail: errors well below the dense correction
     # collision frequency per particle
-    nu = sim.collisions_per_particle / sim.time
+    nu = per_particle / time
     nu_th = 24 * phi * chi * math.sqrt(T) / math.sqrt(math.pi)
-    nu_err = nu / math.sqrt(sim.collisions)
+    nu_err = nu / math.sqrt(collisions)
     assert abs(nu - nu_th) < 4 * nu_err, (nu, nu_th, nu_err)
     assert nu_err < 0.01 * nu_th
-    assert sim.counters.violations == 0
 
 
 # --- exact conservation -----------------------------------------------------------------------

@@ -1622,8 +1622,8 @@ def enskog_stage(base, v, x, start, count, inv_dx, shape, chi_cell, w_coll, dt, 
     descending order, mirror images of each other.  Cells are collided one after the other within a step, so a
     particle met as a partner may already have collided in this step; with one fixed order that splitting error
     has a direction: an elastic equilibrium box at phi 0.3 carried a collisional heat flux along the sweep of
-    5.9e-3 per collision at step 0.1 (3.1e-3 at 0.05, 11.8e-3 at 0.2: first order in the step; Pxx is 0.59
-    per collision), in this stage and in :func:`enskog_stage_threaded` alike.  Drawn per call it averages
+    5.8e-3 per collision at step 0.1 (2.6e-3 at 0.05, 11.2e-3 at 0.2, +-0.5e-3: first order in the step; Pxx
+    is 0.59 per collision), in this stage and in :func:`enskog_stage_threaded` alike.  Drawn per call it averages
     out (tests/test_dsmc_enskog_stage.py).  Returns ``(candidates, accepted, violations, energy_lost, max_speed2,
     omega_max)``."""
     d = x.shape[0]

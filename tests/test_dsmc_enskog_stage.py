@@ -191,7 +191,7 @@ def test_the_sweep_has_no_direction(K):
     """In an elastic equilibrium box the collisional heat flux vanishes: the stage may not carry one along its sweep.
 
     Cells collide one after the other, so a partner may already have collided in the step; with one order the
-    stage carries a heat flux along it (before the sweep direction was drawn per call: q_x = +5.9e-3 per collision
+    stage carries a heat flux along it (before the sweep direction was drawn per call: q_x = +5.8e-3 per collision
     at 0.1 collisions per particle and step, first order in the step, in the engine).  The direction is the top
     bit of the base state's last word (uniform: :func:`dsmc.kernels.seed_state`).  Here about 0.55 collisions per
     particle in one step from fresh states, each stepped once in either direction: the two offsets are mirror

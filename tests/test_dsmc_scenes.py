@@ -69,7 +69,7 @@ def test_elastic_equilibrium_pressure_and_collision_frequency(phi):
     p_err, pc_err = per_replica[:, :2].std(axis=0, ddof=1) / math.sqrt(R)
     # equilibrium is isotropic and at rest: off-diagonal collisional stress (xy xz yz) and collisional
     # heat flux (x y z) vanish, box means per component within 4 standard errors over the replicas.  (The
-    # collision stage draws its sweep direction per step: with one fixed sweep q_x was +5.9e-3 per collision
+    # collision stage draws its sweep direction per step: with one fixed sweep q_x was +5.8e-3 per collision
     # at this step, about +1.3 errors here on average; tests/test_dsmc_enskog_stage.py.)
     odd = per_replica[:, 2:]
     odd_mean, odd_err = odd.mean(axis=0), odd.std(axis=0, ddof=1) / math.sqrt(R)

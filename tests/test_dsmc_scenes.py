@@ -45,7 +45,8 @@ def test_elastic_equilibrium_pressure_and_collision_frequency(phi):
     # steps), so 10 blocks of 6 steps of one run had block errors too small.  Elastic phi 0.3, 1e4 particles,
     # rms of z = mean / error of the six odd components (P_xy P_xz P_yz q_y q_z; q_x then had a sweep offset,
     # see below): 1.27 +- 0.02 over 400 windows of 10 x 6 steps for the previous stage, 1.31 +- 0.02 for
-    # enskog_stage, against 1.13 for independent blocks (t with 9 dof); 10 replicas of 6 steps: 1.19 +- 0.06
+    # enskog_stage (1.23-1.44 +- 0.04 per component over 800 windows with the sweep coin), against 1.13 for
+    # independent blocks (t with 9 dof); 10 replicas of 6 steps: 1.19 +- 0.06
     # over 40 disjoint groups of seeds (P_xy .. q_z).
     R, steps = 10, 6
     chi = float(get_closure("carnahan_starling").chi(phi))

@@ -280,6 +280,11 @@ class SceneDSMC:
     RESCALE_BELOW = 0.7
     #: 0D: steps between exact recomputations of the tracked temperature
     REFRESH_EVERY = 10
+    #: Mean particles per collision cell above which the Enskog step uses the cell-maximum bound
+    #: (:func:`dsmc.kernels.enskog_stage_threaded`) instead of :func:`dsmc.kernels.enskog_stage`, whose exact
+    #: partner-cell sums cost a pass over the partner cell per candidate (docs/dsmc.md "Performance").
+    #: Both sample the same collision process (tests/test_dsmc_enskog_stage.py).
+    ENSKOG_CELL_BOUND_ABOVE = 80
 
     def internal_T(self) -> float:
         """``<|v|^2>/3`` of the internal velocities (0D: the mean velocity is zero to round-off)."""
@@ -453,6 +458,20 @@ class SceneDSMC:
         elif not enskog:  # ntc within cells, threaded over chunks of cells
             res = K.ntc_cells_stage(seed, v, start, count, chi_c, self.w_coll, dt, self.alpha)
             omax_step = res[5]
+        elif N > self.ENSKOG_CELL_BOUND_ABOVE * g.ncells:  # enskog, crowded cells: the cell-maximum bound
+            vmax_c = np.empty(g.ncells)
+            K.cell_vmax(v, start, count, vmax_c)
+            og = self.out_grid
+            vmax_nb = K.neighbourhood_max(vmax_c, self.parent, og.shape, og.dx)[self.parent]
+            chi_nb = K.neighbourhood_max(chi_c, self.parent, og.shape, og.dx)[self.parent]
+            n_nb = K.neighbourhood_max(n_cell, self.parent, og.shape, og.dx)[self.parent]
+            bound = np.ascontiguousarray(chi_nb * n_nb * (vmax_c + vmax_nb))
+            args = (v, self.x, start, count, self._inv_dx, self._shape, chi_c, self.w_coll, bound,
+                    np.ascontiguousarray(chi_nb), vmax_c, dt, self.alpha, self.parent, rows, True)
+            if self.walls is not None:  # ghost cells beyond the walls: no partner across a wall
+                args = self.walls.enskog_args(*args)
+            res = K.enskog_stage_threaded(seed, *args, self.subcells)
+            omax_step = 4.0 * math.pi * float(np.max(bound)) * dt
         else:  # enskog, contact-point partners; velocity-aware bounds per output-cell neighbourhood (in the stage)
             og = self.out_grid
             x, start_, count_, inv_dx, shape, chi_, parent = (self.x, start, count, self._inv_dx, self._shape, chi_c,

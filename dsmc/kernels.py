@@ -1674,8 +1674,9 @@ def warm_up(scene_stages: bool = True) -> None:
     """Compile (or load from the cache) the kernels for the types the engines pass.
 
     ``scene_stages=False``: only the stage of the 0D scene (``dsmc hcs``), :func:`homogeneous_stage`.  The
-    references (``ntc_stage``, ``stream_and_sort``, ``ntc_cells_stage``) and the previous Enskog stage
-    (``enskog_stage_threaded``) are not used by the engine: the tests compile them.
+    references (``ntc_stage``, ``stream_and_sort``, ``ntc_cells_stage``) are not used by the engine: the tests
+    compile them.  Both Enskog stages are: ``enskog_stage_threaded`` for crowded collision cells
+    (``SceneDSMC.ENSKOG_CELL_BOUND_ABOVE``).
     """
     rng = np.random.default_rng(0)
     N = 16
@@ -1700,6 +1701,8 @@ def warm_up(scene_stages: bool = True) -> None:
         cs = np.zeros((9, 1))
         enskog_stage(seed_state(rng), v_out, x_out, start, count, inv_dx, shape, np.ones(nc), 0.1, 0.1, 0.9, parent, cs,
                      True, tuple(int(n) for n in shape // 2), tuple(float(L) for L in 2.0 / inv_dx), 2)
+        enskog_stage_threaded(seed_state(rng), v_out, x_out, start, count, inv_dx, shape, np.ones(nc), 0.1, np.ones(nc),
+                              np.ones(nc), vm, 0.1, 0.9, parent, cs, True, 1)  # crowded cells (the engine's choice)
     for d in (1, 2, 3):  # the dilute step (SceneDSMC._step_ntc)
         x = rng.random((d, N)) * 4.0
         shape = np.full(d, 2, dtype=np.int64)

@@ -221,3 +221,28 @@ def test_the_sweep_has_no_direction(K):
     # ... and the two are mirror images: no direction left, nor a transverse flux
     assert np.all(np.abs(both.mean(axis=0)) < 4 * se(both)), (both.mean(axis=0), se(both))
     assert se(both)[0] < 0.25 * up[:, 0].mean()
+
+
+@pytest.mark.parametrize("cells,subcells,stage", [(16, 1, "enskog_stage_threaded"), (64, 8, "enskog_stage")])
+def test_engine_takes_the_cell_maximum_bound_for_crowded_cells(monkeypatch, cells, subcells, stage):
+    """Above ``SceneDSMC.ENSKOG_CELL_BOUND_ABOVE`` mean particles per collision cell the engine steps with the
+    cell-maximum bound (the exact partner sums of ``enskog_stage`` cost a partner-cell pass per candidate: 7.8x
+    slower at 1250 per cell, measured); below it with ``enskog_stage``.  Same process either way (above)."""
+    import sys
+    from pathlib import Path
+
+    sys.path.insert(0, str(Path(__file__).parent))
+    from dsmc_cases import dsmc_scene, uniform_case
+
+    from dsmc import kernels as K
+    from dsmc.engine import SceneDSMC
+
+    sim = SceneDSMC(dsmc_scene(uniform_case(1.0, 0.2, 16.0, cells), f"particles = 20000\nsubcells = {subcells}\nseed = 3\n"
+                                                                  "scheme = \"enskog\"\n"))
+    called = []
+    for name in ("enskog_stage_threaded", "enskog_stage"):
+        fn = getattr(K, name)
+        monkeypatch.setattr(K, name, lambda *a, _fn=fn, _n=name: called.append(_n) or _fn(*a))
+    sim._K = K
+    sim.step()
+    assert called == [stage], (called, sim.N / sim.coll_grid.ncells)

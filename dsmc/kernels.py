@@ -419,6 +419,32 @@ def unit_states(base, n: int) -> np.ndarray:
 
 
 @njit(inline="always")
+def _record_transfer(coll_sums, ca, cb, f, w0, w1, w2, Gs):
+    """Add one Enskog collision's collisional transfer (stress rows 0-5: xx yy zz xy xz yz; heat rows 6-8) to the
+    output cells ``ca`` and ``cb`` of its two particles, half each (``f``: the impulse factor along ``w``)."""
+    fh = -0.5 * f
+    p0 = fh * w0 * w0
+    p1 = fh * w1 * w1
+    p2 = fh * w2 * w2
+    p3 = fh * w0 * w1
+    p4 = fh * w0 * w2
+    p5 = fh * w1 * w2
+    q0 = fh * w0 * Gs
+    q1 = fh * w1 * Gs
+    q2 = fh * w2 * Gs
+    for cc in (ca, cb):
+        coll_sums[0, cc] += p0
+        coll_sums[1, cc] += p1
+        coll_sums[2, cc] += p2
+        coll_sums[3, cc] += p3
+        coll_sums[4, cc] += p4
+        coll_sums[5, cc] += p5
+        coll_sums[6, cc] += q0
+        coll_sums[7, cc] += q1
+        coll_sums[8, cc] += q2
+
+
+@njit(inline="always")
 def _collide_pair(v0, v1, v2, i, j, f, s0, s1, s2):
     """Eq. (2) on the pair ``(i, j)`` of the velocity rows ``v0, v1, v2`` (in place): ``v_i -= f s``,
     ``v_j += f s`` with ``f = (1 + alpha)/2 g.s``; returns the new ``(|v_i|^2, |v_j|^2)``."""
@@ -1106,36 +1132,7 @@ def _enskog_cells(rs, v, x, start, count, inv_dx, shape, chi_cell, w_coll, bound
             acc += 1
             energy += e_coef * gw * gw
             if record:
-                ca = parent[c]
-                cb = parent[cp]
-                fh = -0.5 * f
-                p0 = fh * w0 * w0
-                p1 = fh * w1 * w1
-                p2 = fh * w2 * w2
-                p3 = fh * w0 * w1
-                p4 = fh * w0 * w2
-                p5 = fh * w1 * w2
-                q0 = fh * w0 * Gs
-                q1 = fh * w1 * Gs
-                q2 = fh * w2 * Gs
-                coll_sums[0, ca] += p0
-                coll_sums[1, ca] += p1
-                coll_sums[2, ca] += p2
-                coll_sums[3, ca] += p3
-                coll_sums[4, ca] += p4
-                coll_sums[5, ca] += p5
-                coll_sums[6, ca] += q0
-                coll_sums[7, ca] += q1
-                coll_sums[8, ca] += q2
-                coll_sums[0, cb] += p0
-                coll_sums[1, cb] += p1
-                coll_sums[2, cb] += p2
-                coll_sums[3, cb] += p3
-                coll_sums[4, cb] += p4
-                coll_sums[5, cb] += p5
-                coll_sums[6, cb] += q0
-                coll_sums[7, cb] += q1
-                coll_sums[8, cb] += q2
+                _record_transfer(coll_sums, parent[c], parent[cp], f, w0, w1, w2, Gs)
     out[0] += cand
     out[1] += acc
     out[2] += viol
@@ -1531,36 +1528,7 @@ def _enskog_local_cells(rs, v, x, start, count, inv_dx, shape, chi_cell, w_coll,
             acc += 1
             energy += e_coef * gw * gw
             if record:
-                ca = parent[c]
-                cb = parent[cp]
-                fh = -0.5 * f
-                p0 = fh * w0 * w0
-                p1 = fh * w1 * w1
-                p2 = fh * w2 * w2
-                p3 = fh * w0 * w1
-                p4 = fh * w0 * w2
-                p5 = fh * w1 * w2
-                q0 = fh * w0 * Gs
-                q1 = fh * w1 * Gs
-                q2 = fh * w2 * Gs
-                coll_sums[0, ca] += p0
-                coll_sums[1, ca] += p1
-                coll_sums[2, ca] += p2
-                coll_sums[3, ca] += p3
-                coll_sums[4, ca] += p4
-                coll_sums[5, ca] += p5
-                coll_sums[6, ca] += q0
-                coll_sums[7, ca] += q1
-                coll_sums[8, ca] += q2
-                coll_sums[0, cb] += p0
-                coll_sums[1, cb] += p1
-                coll_sums[2, cb] += p2
-                coll_sums[3, cb] += p3
-                coll_sums[4, cb] += p4
-                coll_sums[5, cb] += p5
-                coll_sums[6, cb] += q0
-                coll_sums[7, cb] += q1
-                coll_sums[8, cb] += q2
+                _record_transfer(coll_sums, parent[c], parent[cp], f, w0, w1, w2, Gs)
     out[0] += cand
     out[1] += acc
     out[2] += viol

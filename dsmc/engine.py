@@ -484,18 +484,22 @@ class SceneDSMC:
             res = K.enskog_stage(seed, v, x, start_, count_, inv_dx, shape, chi_, self.w_coll, dt, self.alpha, parent,
                                  rows, True, og.shape, og.dx, self.subcells)
             omax_step = res[5]
-        cand, acc, viol, energy, vmax2, _ = res
+        return self._account(res[:5], omax_step, rows if enskog else None, s1, t1, dt)
+
+    def _account(self, res, omax: float, rows, s1: float, t1: float, dt: float) -> RoundStats:
+        """The bookkeeping after a compiled collision stage: counters, clocks, the step's transfer rows."""
+        cand, acc, viol, energy, vmax2 = res
         st = RoundStats(candidates=int(cand), accepted=int(acc), energy_lost=float(energy), violations=int(viol),
                         rounds=1, max_speed2=float(vmax2))
         self.counters.add(st)
         self.kept_fraction = acc / cand if cand else float("nan")
-        self.omega_max = max(self.omega_max, float(omax_step))
+        self.omega_max = max(self.omega_max, float(omax))
         self.collisions += st.accepted
         self.step_count += 1
         self.s = s1
         self.time = t1
         self.last_collisions = None
-        self.last_coll_rows = rows if enskog else None
+        self.last_coll_rows = rows
         self.last_dt = dt
         return st
 
@@ -548,21 +552,9 @@ class SceneDSMC:
         chi_c = np.ascontiguousarray(self.closure.chi(phi_bar), dtype=float)
         # the next step's dt, as step() will compute it (walls: their flight comes first, nothing to plan)
         dt_next = None if self.walls is not None else float(self.hcs.physical_time((self.step_count + 2) * self.ds)) - t1
-        cand, acc, viol, energy, vmax2, omax = K.ntc_stage_next(K.seed_state(self.rng), self.v, self.x, start, count,
-                                                                chi_c, self.w_coll, dt, self.alpha, plan, dt_next, *grid)
-        st = RoundStats(candidates=int(cand), accepted=int(acc), energy_lost=float(energy), violations=int(viol),
-                        rounds=1, max_speed2=float(vmax2))
-        self.counters.add(st)
-        self.kept_fraction = acc / cand if cand else float("nan")
-        self.omega_max = max(self.omega_max, float(omax))
-        self.collisions += st.accepted
-        self.step_count += 1
-        self.s = s1
-        self.time = t1
-        self.last_collisions = None
-        self.last_coll_rows = None
-        self.last_dt = dt
-        return st
+        res = K.ntc_stage_next(K.seed_state(self.rng), self.v, self.x, start, count, chi_c, self.w_coll, dt,
+                               self.alpha, plan, dt_next, *grid)
+        return self._account(res[:5], res[5], None, s1, t1, dt)
 
     def out_cells(self) -> np.ndarray:
         return self.parent[self.index.cell]

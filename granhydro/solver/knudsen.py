@@ -17,8 +17,8 @@ of the explicit diffusive step limit, which is taken from the capped coefficient
 
 :func:`knudsen_cap` is the one place the cap is written: the numpy model (granhydro.solver.model), the
 compiled kernels (granhydro.solver._kernels_nb, inlined) and the step limits all call it.  It is
-elementwise and branch-free (numpy arrays or scalars); ``length = inf`` is the cap off and returns the
-coefficients unchanged bit for bit.
+elementwise (numpy arrays or scalars), branch-free but for the scalar test of ``length = inf``, the cap off,
+which returns the coefficients unchanged.
 """
 from __future__ import annotations
 
@@ -31,6 +31,8 @@ def knudsen_cap(n, T, eta, kappa, lam, mu, length):
     """``(eta, kappa, lam, mu)`` capped at the free-streaming diffusivity ``length * sqrt(T)``.
 
     ``length = C dx_min`` (sigma), ``inf``: off.  Elementwise (arrays or scalars, numpy or numba)."""
+    if not length < np.inf:  # off (a scalar test: the compiled loops are unswitched on it)
+        return eta, kappa, lam, mu
     inv = 1.0 / (n * (length * np.sqrt(T)))  # 1 / (n D_max)
     r = eta * inv  # (eta / rho) / D_max
     r2 = r * r

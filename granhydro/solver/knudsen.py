@@ -67,5 +67,5 @@ def knudsen_length(cap: float, dx) -> float:
 #: crosses 0) at the shipped cluster resolutions: cases/cluster_2d.toml, 128^2 at dx = 1.26 l, needs 16;
 #: cases/cluster_3d.toml, 40^3 at dx = 2.5 l, passes at 8 (tests/test_knudsen_cap.py).  At the mean state the
 #: thermal diffusivity is ``lam/(n c_v) ~ 2 l v_T``, so a cap ``C dx v_T`` leaves the bulk alone only for
-#: ``C dx >> 2 l`` (about ``C dx >= 20 l``): C = 2 moves the 3D heat mode by 2 %.
+#: ``C dx >> 2 l`` (about ``C dx >= 20 l``): C = 2 moves the 3D heat mode by 0.8 % (2D 128^2: 4 %).
 LINEAR_SAFE = 16.0

@@ -33,6 +33,26 @@ def no_zeta_u(n, T, alpha, chi, g, transfer):
 #: The Knudsen cap (granhydro.solver.knudsen, the one definition), inlined into the kernels.
 knudsen_cap = njit(cache=True, error_model="numpy", inline="always")(_knudsen_cap)
 
+
+@njit(inline="always")
+def no_cap(n, T, co, klen):
+    """The coefficients ``co = arith(...)`` as they are (``numerics.knudsen_cap`` off: the cached kernels)."""
+    return co
+
+
+@njit(inline="always")
+def capped(n, T, co, klen):
+    """The coefficients ``co = arith(...)`` with eta, kappa, lam, mu capped at ``klen`` (:func:`knudsen_cap`)."""
+    p, zeta, nu, eta, kappa, lam, mu = co
+    eta, kappa, lam, mu = knudsen_cap(n, T, eta, kappa, lam, mu, klen)
+    return p, zeta, nu, eta, kappa, lam, mu
+
+
+#: The bound cap of the coefficients: :func:`no_cap` in the cached kernels, :func:`capped` in the variants
+#: :func:`rhs_for` compiles for a run with the cap on (a branch on ``klen`` in the cell loops kept LLVM
+#: from vectorising them: the compiled step 1.3-2x slower with the cap off, measured).
+cap = no_cap
+
 #: The bound first-order cooling coefficient ``zeta_U`` (the default set has none).
 zeta_u = no_zeta_u
 
@@ -87,8 +107,7 @@ def _rhs_py(Q, chi, g, plus, minus, dx, comps, alpha, gamma, beta, transfer, coo
         if not (np.isfinite(n) and n > 0.0 and np.isfinite(T) and T > 0.0 and okU and (math.pi / 6.0) * n <= phi_max):
             bad[i] = 1
             continue
-        p, zeta, nu, eta, kappa, lam, mu = arith(n, T, alpha, chi[i], g[i], transfer)
-        eta, kappa, lam, mu = knudsen_cap(n, T, eta, kappa, lam, mu, klen)  # klen = inf: unchanged
+        p, zeta, nu, eta, kappa, lam, mu = cap(n, T, arith(n, T, alpha, chi[i], g[i], transfer), klen)
         W[_P, i] = p
         W[_ZETA, i] = zeta
         W[_NU, i] = nu
@@ -298,10 +317,9 @@ def _prim(q, c, d, Q, V, phi_max):
 
 
 @njit(inline="always")
-def _store(c, V, n, T, gg, co, klen):
-    """The coefficients ``co = arith(...)`` of cell c (Knudsen-capped at ``klen``) and its sound speed (``gg = g * transfer``)."""
+def _store(c, V, n, T, gg, co):
+    """The coefficients ``co = cap(arith(...))`` of cell c and its sound speed (``gg = g * transfer``)."""
     p, zeta, nu, eta, kappa, lam, mu = co
-    eta, kappa, lam, mu = knudsen_cap(n, T, eta, kappa, lam, mu, klen)  # klen = inf: unchanged
     V[_VP, c] = p
     V[_VZETA, c] = zeta
     V[_VNU, c] = nu
@@ -466,7 +484,7 @@ def _central2_py(Q, chi, g, shape, dx, alpha, gamma, beta, transfer, cooling, ph
                     c = rb + _u(i)
                     n, T, bad_c = _prim(q, c, 2, Q, V, phi_max)
                     flag |= bad_c
-                    _store(c, V, n, T, X[1, c] * transfer, arith(n, T, alpha, X[0, c], X[1, c], transfer), klen)
+                    _store(c, V, n, T, X[1, c] * transfer, cap(n, T, arith(n, T, alpha, X[0, c], X[1, c], transfer), klen))
                 if has_zu:
                     for i in range(nx):
                         q = qb + _u(i)
@@ -522,7 +540,7 @@ def _central3_py(Q, chi, g, shape, dx, alpha, gamma, beta, transfer, cooling, ph
                         c = rb + _u(i)
                         n, T, bad_c = _prim(q, c, 3, Q, V, phi_max)
                         flag |= bad_c
-                        _store(c, V, n, T, X[1, c] * transfer, arith(n, T, alpha, X[0, c], X[1, c], transfer), klen)
+                        _store(c, V, n, T, X[1, c] * transfer, cap(n, T, arith(n, T, alpha, X[0, c], X[1, c], transfer), klen))
                     if has_zu:
                         for i in range(nx):
                             q = qb + _u(i)
@@ -611,20 +629,22 @@ central2 = njit(cache=True, **_OPTS_CENTRAL)(_central2_py)
 central3 = njit(cache=True, **_OPTS_CENTRAL)(_central3_py)
 
 
-def _bind(py, arith_jit, zeta_u_jit, name):
+def _bind(py, arith_jit, zeta_u_jit, name, cap_jit=no_cap):
     glb = dict(py.__globals__)
     glb["arith"] = arith_jit
     glb["zeta_u"] = zeta_u_jit
+    glb["cap"] = cap_jit
     return types.FunctionType(py.__code__, glb, name, py.__defaults__, py.__closure__)
 
 
-def rhs_for(arith_jit, zeta_u_jit=None):
-    """``(generic, central 2D, central 3D)`` right-hand sides bound to other jitted coefficient functions
-    (compiled, not cached)."""
+def rhs_for(arith_jit, zeta_u_jit=None, knudsen=False):
+    """``(generic, central 2D, central 3D)`` right-hand sides bound to other jitted coefficient functions, or
+    with the Knudsen cap (``knudsen``: :func:`capped`) (compiled, not cached)."""
     zeta_u_jit = zeta_u_jit or no_zeta_u
-    if arith_jit is arith and zeta_u_jit is zeta_u:
+    if arith_jit is arith and zeta_u_jit is zeta_u and not knudsen:
         return rhs, central2, central3
-    return tuple(njit(**opts)(_bind(py, arith_jit, zeta_u_jit, py.__name__ + "_bound"))
+    cap_jit = capped if knudsen else no_cap
+    return tuple(njit(**opts)(_bind(py, arith_jit, zeta_u_jit, py.__name__ + "_bound", cap_jit))
                  for py, opts in ((_rhs_py, _OPTS), (_central2_py, _OPTS_CENTRAL), (_central3_py, _OPTS_CENTRAL)))
 
 

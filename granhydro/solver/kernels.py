@@ -93,11 +93,12 @@ def resolve(kernel: str) -> str:
 # ---------------------------------------------------------------------------------------------
 # the compiled functions (granhydro/solver/_kernels_nb.py, imported on first use)
 # ---------------------------------------------------------------------------------------------
-def build_kernel(transport_set=None):
+def build_kernel(transport_set=None, knudsen=False):
     """The compiled ``(rhs, central2, central3, combine_scan, validate, NW, NV, XPAD, HALO)`` bound to
     ``numba.njit(transport_set.arith)`` (and ``numba.njit(transport_set.zeta_u)`` if the set has one).
 
-    ``None`` or the default set: the kernels compiled once and cached on disk by numba.
+    ``None`` or the default set without the Knudsen cap: the kernels compiled once and cached on disk by numba;
+    ``knudsen``: variants with the cap of ``numerics.knudsen_cap`` (compiled per process).
     """
     if _import_numba() is None:
         resolve("numba")  # raises with the reason
@@ -105,14 +106,15 @@ def build_kernel(transport_set=None):
     from . import _kernels_nb as K
 
     ts = get_transport(transport_set)
-    if ts is get_transport(None):
+    if ts is get_transport(None) and not knudsen:
         rhs = (K.rhs, K.central2, K.central3)
     else:
-        key = ts.name
+        key = (ts.name, bool(knudsen))
         if key not in _BOUND:
             nb = _import_numba()
             zu = nb.njit(error_model="numpy", inline="always")(ts.zeta_u) if ts.zeta_u is not None else None
-            _BOUND[key] = K.rhs_for(nb.njit(error_model="numpy", inline="always")(ts.arith), zu)
+            ar = K.arith if ts is get_transport(None) else nb.njit(error_model="numpy", inline="always")(ts.arith)
+            _BOUND[key] = K.rhs_for(ar, zu, knudsen=knudsen)
         rhs = _BOUND[key]
     return (*rhs, K.combine_scan, K.validate, K.NW, K.NV, K.XPAD, K.HALO)
 
@@ -140,7 +142,8 @@ class CompiledModel(Model):
 
     def __post_init__(self):
         super().__post_init__()
-        (self._rhs, central2, central3, self._combine, self._validate, nw, nv, xpad, halo) = build_kernel(self.transport)
+        (self._rhs, central2, central3, self._combine, self._validate, nw, nv, xpad, halo) = build_kernel(
+            self.transport, knudsen=self.knudsen_length < math.inf)
         self._has_zu = getattr(self.transport, "zeta_u", None) is not None
         self._phi_max = float(min(self.closure.phi_max, getattr(self.transport, "phi_max", 1.0)))
         box = self.box

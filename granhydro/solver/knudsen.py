@@ -17,8 +17,11 @@ of the explicit diffusive step limit, which is taken from the capped coefficient
 
 :func:`knudsen_cap` is the one place the cap is written: the numpy model (granhydro.solver.model), the
 compiled kernels (granhydro.solver._kernels_nb, inlined) and the step limits all call it.  It is
-elementwise (numpy arrays or scalars), branch-free but for the scalar test of ``length = inf``, the cap off,
-which returns the coefficients unchanged.
+elementwise (numpy arrays or scalars) and branch-free: with ``length = inf`` (off) the factors are exactly 1,
+so the coefficients come back bit for bit (for n, T > 0).  A branch on ``length`` inside the compiled cell
+loops kept LLVM from vectorising them (measured: the compiled step 1.4x slower at 128^2 and 2x at 64^3 on one
+thread with the cap off); with the cap off the numpy model skips the call and the cached compiled kernels
+are bound to the identity (`_kernels_nb.no_cap`).
 """
 from __future__ import annotations
 
@@ -31,9 +34,7 @@ def knudsen_cap(n, T, eta, kappa, lam, mu, length):
     """``(eta, kappa, lam, mu)`` capped at the free-streaming diffusivity ``length * sqrt(T)``.
 
     ``length = C dx_min`` (sigma), ``inf``: off.  Elementwise (arrays or scalars, numpy or numba)."""
-    if not length < np.inf:  # off (a scalar test: the compiled loops are unswitched on it)
-        return eta, kappa, lam, mu
-    inv = 1.0 / (n * (length * np.sqrt(T)))  # 1 / (n D_max)
+    inv = 1.0 / (n * (length * np.sqrt(T)))  # 1 / (n D_max); length = inf: 0, factors exactly 1 (n, T > 0)
     r = eta * inv  # (eta / rho) / D_max
     r2 = r * r
     f_tau = 1.0 / np.sqrt(np.sqrt(1.0 + r2 * r2))

@@ -1158,6 +1158,19 @@ def _enskog_strips(states, v, x, start, count, inv_dx, shape, chi_cell, w_coll, 
                           parent, coll_sums, record, c0, c1, stats[sidx], reverse)
 
 
+def _strip_count(rows: int, hmin: int) -> int:
+    """Strips of at least ``hmin`` rows for the two-colour sweep of the Enskog stages: an even number, or 1."""
+    nstrips = rows // hmin
+    if nstrips % 2:
+        nstrips -= 1
+    return nstrips if nstrips >= 2 else 1
+
+
+def _sweep_reversed(base) -> bool:
+    """The Enskog stages' sweep direction for one call: a fair coin, the top bit of the stage's base state."""
+    return bool(np.asarray(base, dtype=np.uint64)[3] >> np.uint64(63))
+
+
 def enskog_stage_threaded(base, v, x, start, count, inv_dx, shape, chi_cell, w_coll, bound, chi_nb, vmax_cell, dt,
                           alpha, parent, coll_sums, record, subcells=1):
     """:func:`_enskog_cells`' law threaded over strips of cells along the slowest axis, in two colours.
@@ -1174,15 +1187,10 @@ def enskog_stage_threaded(base, v, x, start, count, inv_dx, shape, chi_cell, w_c
     d = x.shape[0]
     rows = int(shape[d - 1])
     R = int(math.ceil(1.0 * inv_dx[d - 1] - 1e-12))
-    hmin = 2 * R + int(subcells) + 1
-    nstrips = rows // hmin
-    if nstrips % 2:
-        nstrips -= 1
-    if nstrips < 2:
-        nstrips = 1
+    nstrips = _strip_count(rows, 2 * R + int(subcells) + 1)
     stats = np.zeros((nstrips, 6))
     vwork = np.array(vmax_cell, dtype=float)
-    reverse = bool(np.asarray(base, dtype=np.uint64)[3] >> np.uint64(63))  # the sweep direction, as enskog_stage
+    reverse = _sweep_reversed(base)
     with _Threads(v.shape[1]):
         _enskog_strips(unit_states(base, nstrips), v, x, start, count, inv_dx, shape, chi_cell, float(w_coll), bound, chi_nb, vwork,
                        float(dt), float(alpha), parent, coll_sums, bool(record), nstrips, stats, reverse)
@@ -1606,14 +1614,9 @@ def enskog_stage(base, v, x, start, count, inv_dx, shape, chi_cell, w_coll, dt, 
     omax5 = np.empty((5, n_out))
     nbh = np.empty((5, n_out))
     rows = int(shape[d - 1])
-    hmin = (4 * int(Ro[d - 1]) + 2) * int(subcells) + 1
-    nstrips = rows // hmin
-    if nstrips % 2:
-        nstrips -= 1
-    if nstrips < 2:
-        nstrips = 1
+    nstrips = _strip_count(rows, (4 * int(Ro[d - 1]) + 2) * int(subcells) + 1)
     stats = np.zeros((nstrips, 6))
-    reverse = bool(np.asarray(base, dtype=np.uint64)[3] >> np.uint64(63))  # the sweep direction: a fair coin
+    reverse = _sweep_reversed(base)
     with _Threads(N):
         _enskog_cell_sums(v, start, count, sp, P, Q)
         _out_cell_max(Q, count, chi_cell, parent, omax5)

@@ -27,6 +27,20 @@ scaled_time = 1000.0
 """
 
 
+def equilibrium_observables(sim, steps: int, blocks: int):
+    """Step ``sim`` (a ``SceneDSMC``) ``steps`` times, sampling every step into ``blocks`` windows: the mean p*,
+    the mean collisional p* (diagonal) and the collision frequency per particle."""
+    from dsmc.sampling import CellSampler
+
+    sim.sampler = CellSampler(sim.out_grid.ncells, blocks, sim.n_mean, sim.w_out)
+    sim.sampler.reset(steps)
+    for _ in range(steps):
+        sim.step()
+        sim.sample()
+    f, _ = sim.sampler.fields()
+    return float(f["p_star"].mean()), float(f["P_collisional_diag"].mean()), sim.collisions_per_particle / sim.time
+
+
 def dsmc_scene(body: str, dsmc: str) -> Scene:
     """Parse ``body`` with ``[output] vtk = false, progress = false`` and the ``[dsmc]`` lines ``dsmc``."""
     return parse_scene(body + "\n[output]\nvtk = false\nprogress = false\n[dsmc]\n" + dsmc)

@@ -14,10 +14,9 @@ import numpy as np
 import pytest
 
 from dsmc import compiled
-from dsmc.sampling import CellSampler
 from dsmc.scene_run import SceneDSMC
 from dsmc.spatial import CellGrid
-from dsmc_cases import dsmc_scene, uniform_case
+from dsmc_cases import dsmc_scene, equilibrium_observables, uniform_case
 
 needs_numba = pytest.mark.skipif(not compiled.available(), reason="numba is not importable: the compiled engine is not checked")
 
@@ -92,27 +91,13 @@ def test_auto_subcells_keep_cells_below_a_quarter_mean_free_path_and_coarse_ones
 def _equilibrium(kernel, seed, steps=40):
     """Elastic 2D box at phi = 0.25: pooled p* and collisional p*, collision frequency per particle."""
     sc = _scene(1.0, 0.25, 6.0, 3, 2, f"particles = 6000\nsubcells = 2\nseed = {seed}\nkernel = \"{kernel}\"")
-    sim = SceneDSMC(sc)
-    sim.sampler = CellSampler(sim.out_grid.ncells, 4, sim.n_mean, sim.w_out)
-    sim.sampler.reset(steps)
-    for _ in range(steps):
-        sim.step()
-        sim.sample()
-    f, _ = sim.sampler.fields()
-    return float(f["p_star"].mean()), float(f["P_collisional_diag"].mean()), sim.collisions_per_particle / sim.time
+    return equilibrium_observables(SceneDSMC(sc), steps, 4)
 
 
 def _cooling(kernel, seed, steps=60):
     """Inelastic 1D Enskog box (alpha 0.6, phi 0.2): theta after the run, a2 and collisions per unit s."""
     sc = _scene(0.6, 0.2, 8.0, 4, 1, f"particles = 4000\nsubcells = 3\nseed = {seed}\nkernel = \"{kernel}\"")
-    sim = SceneDSMC(sc)
-    a2 = []
-    for k in range(steps):
-        sim.step()
-        if k >= steps // 2:
-            a2.append(sim.diagnostics()["a2"])
-    r = sim.diagnostics()
-    return r["theta_mean"], float(np.mean(a2)), sim.collisions_per_particle / sim.s
+    return _cooling_observables(SceneDSMC(sc), steps)
 
 
 def _dilute_cooling(kernel, seed, steps=60):

@@ -20,9 +20,8 @@ import numpy as np
 import pytest
 
 from dsmc import compiled
-from dsmc.sampling import CellSampler
 from dsmc.scene_run import SceneDSMC
-from dsmc_cases import dsmc_scene, uniform_case
+from dsmc_cases import dsmc_scene, equilibrium_observables, uniform_case
 
 needs_numba = pytest.mark.skipif(not compiled.available(), reason="numba is not importable: the compiled stages are not checked")
 
@@ -164,13 +163,7 @@ def _equilibrium_strips(kernel, seed, steps=25):
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         sim = SceneDSMC(sc)
-    sim.sampler = CellSampler(sim.out_grid.ncells, 5, sim.n_mean, sim.w_out)
-    sim.sampler.reset(steps)
-    for _ in range(steps):
-        sim.step()
-        sim.sample()
-    f, _ = sim.sampler.fields()
-    return float(f["p_star"].mean()), float(f["P_collisional_diag"].mean()), sim.collisions_per_particle / sim.time
+    return equilibrium_observables(sim, steps, 5)
 
 
 @needs_numba

@@ -134,6 +134,8 @@ class CompiledCheck:
 
 
 _BOUND: dict = {}
+#: The most stages of an SSP step the compiled step takes (ssprk3)
+MAX_STAGES = 3
 _CONV = {"central": 0, "upwind": 1, "muscl": 2}
 
 
@@ -167,29 +169,40 @@ class CompiledModel(Model):
             # the default closure's chi and g are computed in the kernel
             self._cs_chi = self.closure.kind is ContactClosure.CARNAHAN_STARLING
             self._chi = self._g = np.zeros(1)
+        self._none1, self._none2 = np.zeros(0), np.zeros((1, 1))
+        self._stage_coef = {}
+        self._crit = np.zeros(3)
+        self._rates = np.zeros(MAX_STAGES)
         self._W = np.empty((nw, N))
         self._U = np.empty((max(nc, 1), N))
         self._CG = np.empty((max(d * nc, 1), N))
         self._F = np.empty((self.nvar, N))
 
     def _blocks(self):
-        """The central kernel's blocks for numba's current thread count: ``(bounds, V, X, CG, F, bad)``.
+        """The central kernel's blocks for numba's current thread count: ``(bounds, V, X, CG, F, SB, bad, rows)``.
 
         The blocked axis is the last one (y in 2D, z in 3D); one block per thread, each with its own
         scratch rows (its planes and the kernel's HALO planes on each side, x-rows padded with periodic
-        ghosts)."""
+        ghosts; in 2D, HALO more planes on each side per later stage of a fused SSP step, up to
+        :data:`MAX_STAGES`).  SB: the stage buffers (2D: two per block over its first stage's planes; 3D:
+        two whole grids)."""
         nb = max(1, min(_numba.get_num_threads(), int(self._shape[-1]) // 2))
         got = self._scratch.get(nb)
         if got is None:
             d = self.box.dimension
             planes = int(self._shape[-1])
             per = int(self._shape[1]) if d == 3 else 1  # x-rows per plane
+            nx = int(self._shape[0])
             bounds = np.array([planes * b // nb for b in range(nb + 1)], dtype=np.int64)
-            rows = (int(np.max(np.diff(bounds))) + 2 * self._halo) * per
-            L = int(self._shape[0]) + 2 * self._xpad
+            own = int(np.max(np.diff(bounds)))
+            ext = self._halo * (MAX_STAGES - 1) if d == 2 else 0  # the fused 2D step's extra planes per side
+            out_planes = min(own + 2 * ext, planes)
+            rows = (out_planes + 2 * self._halo) * per
+            L = nx + 2 * self._xpad
             S = rows * L  # the columns of each block
+            SB = (np.zeros((nb, 2, self.nvar, out_planes * nx)) if d == 2 else np.zeros((1, 2, self.nvar, self.box.ncells)))
             got = (bounds, np.zeros((self._nv, nb * S)), np.zeros((2, nb * S)), np.zeros((d * d, nb * S)),
-                   np.zeros((d * (d + 2), nb * S)), np.zeros(nb, np.uint8))
+                   np.zeros((d * (d + 2), nb * S)), SB, np.zeros((nb, MAX_STAGES), np.uint8), np.zeros((MAX_STAGES, planes, 7)))
             self._scratch[nb] = got
         return got
 
@@ -200,6 +213,13 @@ class CompiledModel(Model):
             g = np.ascontiguousarray(self.closure.dlnchi_dlnphi(phi), dtype=float)
         return chi, g
 
+    def _call_central(self, Q0, dQ0, first, chi, g, SA, SB_, dt, out, crit, rates):
+        blk, V, X, CG, F, SB, bad, rows = self._blocks()
+        return self._central(Q0, dQ0, first, chi, g, self._shape, self._dx, float(self.alpha), float(self.gamma),
+                             float(self.rhie_chow), 1.0 if self.transfer else 0.0, bool(self.cooling), self._phi_max,
+                             self._has_zu, self._cs_chi, V, X, CG, F, SB, SA, SB_, float(dt), out, bad, rows, self._lim, crit,
+                             rates, blk, float(self.knudsen_length))
+
     def rhs(self, Q):
         """``(dQ/dt, mean collision rate per particle)`` at Q (validated), as :meth:`Model.rhs`."""
         Q = np.ascontiguousarray(Q, dtype=float)
@@ -209,10 +229,7 @@ class CompiledModel(Model):
                 chi, g = self._chi, self._g
             else:
                 chi, g = self._chi_g(Q[0])
-            blk, V, X, CG, F, bad = self._blocks()
-            flag = self._central(Q, chi, g, self._shape, self._dx, float(self.alpha), float(self.gamma), float(self.rhie_chow),
-                                 1.0 if self.transfer else 0.0, bool(self.cooling), self._phi_max, self._has_zu, self._cs_chi,
-                                 V, X, CG, F, dQ, bad, self._lim, blk, float(self.knudsen_length))
+            flag = self._call_central(Q, self._none2, False, chi, g, self._none1, self._none1, 0.0, dQ, self._none1, self._none1)
         else:
             chi, g = self._chi_g(Q[0])
             flag = self._rhs(Q, chi, g, self._plus, self._minus, self._dx, self._comps, float(self.alpha), float(self.gamma),
@@ -226,6 +243,44 @@ class CompiledModel(Model):
         rate = self.transport.collisions_per_nu * float(lim[0] / lim[1])
         self.last_check = CompiledCheck(self, Q, lim)
         return dQ, rate
+
+    def ssp_step(self, Q0, dt, stages, first=None, limiter=None):
+        """One whole SSP Runge-Kutta step ``Q_{s+1} = a_s Q0 + b_s (Q_s + dt R(Q_s))`` in one compiled call (the
+        central kernels with the Carnahan-Starling closure; 2D: one parallel region): ``(Q, collisions per
+        particle)``, or None where the stage loop of ``Simulation._ssp_step`` must do it (another kernel or
+        closure; an invalid stage input; with ``limiter``, a stage its check would look at, from the scan
+        :meth:`untroubled` reads; a result that fails :meth:`validate`).  The stage loop then redoes the step
+        from Q0: the same arithmetic, so its result is this one bit for bit wherever this one is returned.
+
+        ``first``: ``rhs(Q0)`` if already evaluated (the run loop's, for the step limits)."""
+        if self._central is None or not self._cs_chi or not 0 < len(stages) <= MAX_STAGES:
+            return None
+        key = tuple(stages)
+        coef = self._stage_coef.get(key)
+        if coef is None:
+            coef = self._stage_coef[key] = (np.array([a for a, _ in stages], float), np.array([b for _, b in stages], float))
+        crit = self._crit
+        if limiter is not None:
+            from .positivity import EPS
+
+            crit[0], crit[1], crit[2] = 1.0, limiter.n_floor, EPS
+        else:
+            crit[0] = 0.0
+        Q0 = np.ascontiguousarray(Q0, dtype=float)
+        out = np.empty_like(Q0)
+        rates = self._rates
+        if first is not None:
+            dQ0 = np.ascontiguousarray(first[0], dtype=float)
+        flag = self._call_central(Q0, dQ0 if first is not None else self._none2, first is not None, self._chi, self._g,
+                                  coef[0], coef[1], dt, out, crit, rates)
+        if flag:
+            return None
+        cpn = self.transport.collisions_per_nu
+        cstage = 0.0
+        for i, (_a, b) in enumerate(stages):
+            rate = first[1] if (i == 0 and first is not None) else cpn * float(rates[i])
+            cstage = b * (cstage + dt * rate)  # the collision clock of Simulation._ssp_step
+        return out, cstage
 
     def validate(self, Q) -> None:
         """Raise :class:`StateError` if Q is invalid (compiled test; the message from :meth:`Model.check`).

@@ -94,10 +94,15 @@ class Baseline:
         self.Q = self.Q + dt * self.rhs(self.Q)
 
 
-def _advance_rate(sim, steps, dt):
+def _advance_rate(sim, steps, dt, cpu=None):
+    """Cell-steps per wall second of ``steps`` steps; ``cpu``: a dict whose entry ``cpu[0]`` gets the best
+    cell-steps per CPU second (process time: on one thread the load-proof figure)."""
     t = time.perf_counter()
+    c = time.process_time()
     for _ in range(steps):
         sim.advance(dt)
+    if cpu is not None:
+        cpu[0] = max(cpu.get(0, 0.0), sim.box.ncells * steps / max(time.process_time() - c, 1e-9))
     return sim.box.ncells * steps / (time.perf_counter() - t)
 
 
@@ -122,6 +127,7 @@ def cell_steps(cells, dim, steps, repeats=3):
         s.advance(dt)  # warm-up (compilation is cached; first-call overheads out of the timing)
     base = Baseline(sims["numpy"])
     nthreads = numba.get_num_threads()
+    cpu = {"numba_1thread": {}, "loop_1thread": {}, "numpy": {}}
     best = {"numba": 0.0, "numba_1thread": 0.0, "loop": 0.0, "loop_1thread": 0.0, "generic": 0.0, "numpy": 0.0, "baseline": 0.0}
     for _ in range(repeats):
         numba.set_num_threads(nthreads)
@@ -129,14 +135,15 @@ def cell_steps(cells, dim, steps, repeats=3):
         best["loop"] = max(best["loop"], _advance_rate(sims["loop"], steps * 5, dt))
         best["generic"] = max(best["generic"], _advance_rate(sims["generic"], steps * 5, dt))
         numba.set_num_threads(1)
-        best["numba_1thread"] = max(best["numba_1thread"], _advance_rate(sims["numba"], steps * 5, dt))
-        best["loop_1thread"] = max(best["loop_1thread"], _advance_rate(sims["loop"], steps * 5, dt))
+        best["numba_1thread"] = max(best["numba_1thread"], _advance_rate(sims["numba"], steps * 5, dt, cpu["numba_1thread"]))
+        best["loop_1thread"] = max(best["loop_1thread"], _advance_rate(sims["loop"], steps * 5, dt, cpu["loop_1thread"]))
         numba.set_num_threads(nthreads)
-        best["numpy"] = max(best["numpy"], _advance_rate(sims["numpy"], steps, dt))
+        best["numpy"] = max(best["numpy"], _advance_rate(sims["numpy"], steps, dt, cpu["numpy"]))
         t = time.perf_counter()
         for _ in range(steps):
             base.step(dt)
         best["baseline"] = max(best["baseline"], sims["numpy"].box.ncells * steps / (time.perf_counter() - t))
+    best["cpu"] = {k: v[0] for k, v in cpu.items()}
     return best, nthreads
 
 
@@ -289,6 +296,11 @@ def main():
             print(f"{'':>6} issue 13 target: numba >= 10x numpy -> {b['numba'] / b['numpy']:.1f}x with {nt} threads "
                   f"({'met' if b['numba'] >= 10 * b['numpy'] else 'NOT met'}), {b['numba_1thread'] / b['numpy']:.1f}x with 1 thread "
                   f"({'met' if b['numba_1thread'] >= 10 * b['numpy'] else 'NOT met'})", flush=True)
+            c = b["cpu"]
+            print(f"{'':>6} per CPU second (process time; one thread, the load-proof figure): numba {c['numba_1thread']:.3g}, "
+                  f"stage loop {c['loop_1thread']:.3g}, numpy {c['numpy']:.3g} cell-steps/s: numba/numpy "
+                  f"{c['numba_1thread'] / c['numpy']:.2f}, loop/numpy {c['loop_1thread'] / c['numpy']:.2f}, "
+                  f"numba/loop {c['numba_1thread'] / c['loop_1thread']:.2f}", flush=True)
     if 2 in parts:
         print("\n2. time to solution (compiled path; the numpy path's time is estimated from its measured per-step cost)")
         runs = [("cluster_2d.toml", ["domain.cells=128"], 300 if quick else 900),

@@ -152,7 +152,7 @@ def test_the_zeta_u_term_of_the_compiled_path_is_not_negligible():
 
 
 @pytest.mark.parametrize("case, cells", [("cluster_2d.toml", 33), ("cluster_2d.toml", 4), ("cluster_3d.toml", 7)])
-def test_central_kernel_blocks_give_the_same_rhs_for_any_thread_count(case, cells):
+def test_central_kernel_blocks_give_the_same_rhs_for_any_thread_count(case, cells, monkeypatch):
     """The central kernels cut the grid into one block of planes per thread, each recomputing its halo
     planes: one and two threads (uneven blocks at 33 and 7 planes, blocks of two planes at 4) give the
     same right-hand side and step limits bit for bit, equal to Model.rhs to round-off."""
@@ -162,6 +162,7 @@ def test_central_kernel_blocks_give_the_same_rhs_for_any_thread_count(case, cell
 
     if numba.config.NUMBA_NUM_THREADS < 2:
         pytest.skip("needs two numba threads")
+    monkeypatch.setattr(kernels, "MIN_BLOCK_CELLS", 0)  # blocks on these small grids too
     sim = build(load_scene(case, [f"domain.cells={cells}", "initial.amplitude=0.1", "numerics.kernel=numba", "output.progress=false"]))
     m = sim.model
     assert m._central is not None
@@ -224,7 +225,7 @@ def _fused_steps(sim, nsteps):
 
 
 @pytest.mark.parametrize("case, cells", [("cluster_2d.toml", 33), ("cluster_2d.toml", 6), ("cluster_3d.toml", 7)])
-def test_the_whole_step_call_equals_the_stage_loop_for_any_thread_count(case, cells):
+def test_the_whole_step_call_equals_the_stage_loop_for_any_thread_count(case, cells, monkeypatch):
     """CompiledModel.ssp_step (every SSP stage, stage update and scan in one compiled call; 2D: one parallel
     region, each block recomputing HALO more rows per later stage) gives the stage loop's state bit for bit,
     on one and two threads (uneven blocks at 33 and 7 planes; at 6 rows the blocks' stage ranges wrap the
@@ -233,6 +234,7 @@ def test_the_whole_step_call_equals_the_stage_loop_for_any_thread_count(case, ce
 
     if numba.config.NUMBA_NUM_THREADS < 2:
         pytest.skip("needs two numba threads")
+    monkeypatch.setattr(kernels, "MIN_BLOCK_CELLS", 0)  # blocks on these small grids too
     ov = [f"domain.cells={cells}", "initial.amplitude=0.1", "numerics.kernel=numba", "output.progress=false"]
     got = []
     before = numba.get_num_threads()
@@ -245,6 +247,7 @@ def test_the_whole_step_call_equals_the_stage_loop_for_any_thread_count(case, ce
             sim.model.ssp_step = lambda *a, **k: calls.append(step(*a, **k)) or calls[-1]
             _fused_steps(sim, 12)
             assert len(calls) == 12 and all(c is not None for c in calls)  # every step was the whole-step call
+            assert len(sim.model._blocks()[0]) - 1 == nt
             got.append(sim)
     finally:
         numba.set_num_threads(before)
@@ -281,3 +284,13 @@ def test_the_whole_step_call_hands_a_troubled_stage_to_the_positivity_limiter():
             sim._ssp_step(bad, dt)
         msgs.append(str(e.value))
     assert msgs[0] == msgs[1] and "cell 5" in msgs[0]
+
+
+def test_a_small_grid_runs_as_one_block():
+    """Below kernels.MIN_BLOCK_CELLS cells per block the central kernels take one block (one thread)."""
+    import numba
+
+    sim = build(load_scene("cluster_2d.toml", ["domain.cells=32", "numerics.kernel=numba", "output.progress=false"]))
+    assert sim.box.ncells < 2 * kernels.MIN_BLOCK_CELLS and len(sim.model._blocks()[0]) - 1 == 1
+    big = build(load_scene("cluster_2d.toml", ["domain.cells=128", "numerics.kernel=numba", "output.progress=false"]))
+    assert len(big.model._blocks()[0]) - 1 == min(numba.get_num_threads(), 4)

@@ -37,9 +37,16 @@ a stage it flags goes to the limiter's numpy test and fallback as before.
 ``numerics.kernel``: ``"auto"`` (default: numba if it can be imported, else numpy), ``"numba"``
 (an error if numba is missing), ``"numpy"``.  The explicit schemes only: the FiPy IMEX path
 (``time_scheme = "fipy_*"``) reads the numpy coefficient objects and keeps the numpy model.
-Threads: numba's default (all cores; ``NUMBA_NUM_THREADS`` caps them); OpenMP waits passively
-(``OMP_WAIT_POLICY=PASSIVE`` unless set): on a machine shared with other jobs, spinning threads made
-the threaded kernel 10x slower than one thread.
+Threads: numba's default (all cores; ``NUMBA_NUM_THREADS`` caps them), one block per thread, one block on
+the calling thread below :data:`MIN_BLOCK_CELLS` cells per block; OpenMP waits passively
+(``OMP_WAIT_POLICY=PASSIVE`` unless it or ``GOMP_SPINCOUNT`` is set): on a machine shared with other
+jobs, spinning threads made the threaded kernel 10x slower than one thread.
+
+The whole SSP step (:meth:`CompiledModel.ssp_step`, called first by ``Simulation._ssp_step``): the
+central kernels with the stage coefficients given compute every stage, its update and its scan in one
+call (2D: one parallel region per step, each block recomputing HALO more rows per later stage; 3D: one
+region per stage); a step the positivity check must see, or an invalid state, is declined and redone
+by the stage loop (bit for bit the same arithmetic).
 """
 from __future__ import annotations
 
@@ -62,8 +69,10 @@ def _import_numba():
     global _numba, _import_error
     if _numba is None and _import_error is None:
         # OpenMP threads that spin at barriers are 10x slower than one thread when another job holds
-        # a core (measured, benchmarks/bench_hydro.py); passive waiting costs little on an idle machine
-        os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
+        # a core (measured, benchmarks/bench_hydro.py); passive waiting costs a wake-up per parallel region
+        # (70-145 us on the 2-core VM): a user's GOMP_SPINCOUNT (bounded spinning, GNU OpenMP) is left to act
+        if "GOMP_SPINCOUNT" not in os.environ:
+            os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
         try:
             import numba
 
@@ -134,8 +143,20 @@ class CompiledCheck:
 
 
 _BOUND: dict = {}
+
+
+def _positivity_eps():
+    from .positivity import EPS
+
+    return EPS
+
 #: The most stages of an SSP step the compiled step takes (ssprk3)
 MAX_STAGES = 3
+#: The fewest cells per block (one block per thread) of the central kernels: a smaller grid runs as one block
+#: on one thread.  Waking a passively waiting OpenMP thread costs 70-145 us per parallel region on the 2-core
+#: VM (measured: docs/numerics.md, speed), about the one-thread work of a 32^2 step; at 64^2 two
+#: blocks would save at most ~0.15 ms of a 0.3 ms step and pay the wake-up and 8 recomputed rows each.
+MIN_BLOCK_CELLS = 4096
 _CONV = {"central": 0, "upwind": 1, "muscl": 2}
 
 
@@ -159,6 +180,7 @@ class CompiledModel(Model):
         self._lim = np.zeros(5)
         self._stats = np.zeros(5)
         self._scanned = None  # the last combine output, which self._stats describe
+        self._stepped = None  # the last ssp_step result (validated in the call)
         # the specialised kernel: a 2D/3D grid carrying every resolved velocity component, central convection
         self._central = None
         if d in (2, 3) and tuple(self.comps) == tuple(range(d)) and self._conv == 0 and box.shape[0] >= 2:
@@ -178,7 +200,7 @@ class CompiledModel(Model):
         self._CG = np.empty((max(d * nc, 1), N))
         self._F = np.empty((self.nvar, N))
 
-    def _blocks(self):
+    def _blocks(self, nt=None):
         """The central kernel's blocks for numba's current thread count: ``(bounds, V, X, CG, F, SB, bad, rows)``.
 
         The blocked axis is the last one (y in 2D, z in 3D); one block per thread, each with its own
@@ -186,7 +208,8 @@ class CompiledModel(Model):
         ghosts; in 2D, HALO more planes on each side per later stage of a fused SSP step, up to
         :data:`MAX_STAGES`).  SB: the stage buffers (2D: two per block over its first stage's planes; 3D:
         two whole grids)."""
-        nb = max(1, min(_numba.get_num_threads(), int(self._shape[-1]) // 2))
+        nt = _numba.get_num_threads() if nt is None else nt
+        nb = max(1, min(nt, int(self._shape[-1]) // 2, self.box.ncells // max(MIN_BLOCK_CELLS, 1)))
         got = self._scratch.get(nb)
         if got is None:
             d = self.box.dimension
@@ -214,7 +237,17 @@ class CompiledModel(Model):
         return chi, g
 
     def _call_central(self, Q0, dQ0, first, chi, g, SA, SB_, dt, out, crit, rates):
-        blk, V, X, CG, F, SB, bad, rows = self._blocks()
+        nt = _numba.get_num_threads()
+        blk, V, X, CG, F, SB, bad, rows = self._blocks(nt)
+        if len(blk) == 2 and nt > 1:  # one block: run it on this thread (no other thread to wake)
+            _numba.set_num_threads(1)
+            try:
+                return self._call_blocks(Q0, dQ0, first, chi, g, SA, SB_, dt, out, crit, rates, blk, V, X, CG, F, SB, bad, rows)
+            finally:
+                _numba.set_num_threads(nt)
+        return self._call_blocks(Q0, dQ0, first, chi, g, SA, SB_, dt, out, crit, rates, blk, V, X, CG, F, SB, bad, rows)
+
+    def _call_blocks(self, Q0, dQ0, first, chi, g, SA, SB_, dt, out, crit, rates, blk, V, X, CG, F, SB, bad, rows):
         return self._central(Q0, dQ0, first, chi, g, self._shape, self._dx, float(self.alpha), float(self.gamma),
                              float(self.rhie_chow), 1.0 if self.transfer else 0.0, bool(self.cooling), self._phi_max,
                              self._has_zu, self._cs_chi, V, X, CG, F, SB, SA, SB_, float(dt), out, bad, rows, self._lim, crit,
@@ -261,9 +294,7 @@ class CompiledModel(Model):
             coef = self._stage_coef[key] = (np.array([a for a, _ in stages], float), np.array([b for _, b in stages], float))
         crit = self._crit
         if limiter is not None:
-            from .positivity import EPS
-
-            crit[0], crit[1], crit[2] = 1.0, limiter.n_floor, EPS
+            crit[0], crit[1], crit[2] = 1.0, limiter.n_floor, _positivity_eps()
         else:
             crit[0] = 0.0
         Q0 = np.ascontiguousarray(Q0, dtype=float)
@@ -275,6 +306,7 @@ class CompiledModel(Model):
                                   coef[0], coef[1], dt, out, crit, rates)
         if flag:
             return None
+        self._stepped = out  # validated by the call (the criteria of validate's scan test)
         cpn = self.transport.collisions_per_nu
         cstage = 0.0
         for i, (_a, b) in enumerate(stages):
@@ -285,7 +317,10 @@ class CompiledModel(Model):
     def validate(self, Q) -> None:
         """Raise :class:`StateError` if Q is invalid (compiled test; the message from :meth:`Model.check`).
 
-        The last stage computed by :meth:`combine` is judged from its scan, without another pass."""
+        The last stage computed by :meth:`combine` is judged from its scan, and the last result of
+        :meth:`ssp_step` was judged by it, without another pass."""
+        if Q is self._stepped:
+            return
         if Q is self._scanned:
             se, sn, mn, mx, me = self._stats
             if math.isfinite(se + sn) and mn > 0.0 and me > 0.0 and (math.pi / 6.0) * mx <= self._phi_max:

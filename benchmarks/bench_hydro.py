@@ -277,6 +277,9 @@ def main():
     if "--parts" in sys.argv:
         parts = {int(x) for x in sys.argv[sys.argv.index("--parts") + 1].split(",")}
     if "--threads" in sys.argv:
+        from granhydro.solver.kernels import available
+
+        available()  # numba imported the way the solver does (OMP_WAIT_POLICY=PASSIVE first: else OpenMP spins)
         import numba
 
         numba.set_num_threads(int(sys.argv[sys.argv.index("--threads") + 1]))

@@ -247,7 +247,9 @@ def _rhs_py(Q, chi, g, plus, minus, dx, comps, alpha, gamma, beta, transfer, coo
 
 # ---------------------------------------------------------------------------------------------
 # the specialised central kernels: 2D and 3D structured grids, every resolved velocity component
-# carried, central convection (the cluster scenes).  One parallel region per evaluation: the grid is
+# carried, central convection (the cluster scenes); one evaluation, or a whole SSP step (every stage,
+# its update and its scan: _block2_py / _block3_py per block and stage).  One parallel region per
+# evaluation (2D: per whole step, each block computing HALO more planes per later stage): the grid is
 # cut into blocks of planes along its last axis (y in 2D, z in 3D), one per thread; each block
 # computes its planes of dQ in its own scratch columns, with HALO planes on each side recomputed (so
 # no block waits for another).  Inside a block, the passes run over x-rows (x fastest, FiPy's order):

@@ -6,8 +6,9 @@ The same semi-discrete equations, faces, Rhie-Chow mass flux, convection options
 cells instead of whole-array numpy expressions.  Two kernels (``solver/_kernels_nb.py``):
 
 * the **specialised central kernels** ``central2`` / ``central3``: a 2D or 3D grid that carries every
-  resolved velocity component, central convection (the cluster scenes).  One parallel region per
-  evaluation: blocks of planes along the last axis (y in 2D, z in 3D), one per thread (:meth:`CompiledModel._blocks`),
+  resolved velocity component, central convection (the cluster scenes); one evaluation, or a whole
+  SSP step (:meth:`CompiledModel.ssp_step`).  One parallel region per evaluation (2D: per whole
+  step): blocks of planes along the last axis (y in 2D, z in 3D), one per thread (:meth:`CompiledModel._blocks`),
   each computing its planes of dQ in its own scratch with two halo planes on each side recomputed;
   inside a block, passes over x-rows (chi and g of the Carnahan-Starling closure, primitives,
   validity, coefficients and sound speed; velocity gradients; every face flux once, from one inlined

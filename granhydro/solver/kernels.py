@@ -320,7 +320,8 @@ class CompiledModel(Model):
 
         The last stage computed by :meth:`combine` is judged from its scan, and the last result of
         :meth:`ssp_step` was judged by it, without another pass."""
-        if Q is self._stepped:
+        if Q is self._stepped:  # once: the run loop validates a step's result right after it
+            self._stepped = None
             return
         if Q is self._scanned:
             se, sn, mn, mx, me = self._stats

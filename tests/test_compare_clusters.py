@@ -13,7 +13,8 @@ import math
 import numpy as np
 import pytest
 
-from granhydro.compare_cluster.fits import doubling_times, estimate, first_crossing, fit_mean_growth, paired_jackknife
+from granhydro.compare_cluster.fits import (doubling_times, estimate, first_crossing, fit_mean_growth, fit_mean_response,
+                                           paired_jackknife)
 from granhydro.compare_cluster.observables import coarse_max_phi, heat_mode_left, lowest_modes
 from granhydro.stability import LinearHCS
 
@@ -94,6 +95,31 @@ def test_heat_mode_projection_sees_the_heat_mode_and_not_the_sound_modes():
     assert heat_mode_left(lin, k) @ vec[:, 0] == pytest.approx(1.0)
 
 
+def test_heat_mode_response_is_the_projection_on_the_reference_amplitude():
+    """H1x = <Re a_k conj(ref_k)>/N: the field itself as reference gives H1; the same heat mode grown by g gives
+    g H1(ref); a quarter-wavelength shift (phase i) and the sound modes give 0."""
+    lin = LinearHCS(0.9, 0.1)
+    L, N = 100.0, 16
+    X, _ = _grid(N, L)
+    k = 2 * math.pi / L
+    _, vec = lin.longitudinal_modes(k * lin.l)
+
+    def fields(branch, amp, shift=0.0):
+        e = np.exp(1j * k * (X + shift))
+        rho, w, th = (np.real(amp * vec[i, branch] * e) for i in range(3))
+        return rho, np.array([w, np.zeros_like(w)]), (L, L), th, lin
+
+    ref = lowest_modes(*fields(0, 0.01))
+    assert ref["H1x"] == pytest.approx(ref["H1"], rel=1e-12) and ref["H1"] > 0
+    a0 = ref["heat_amplitudes"]
+    assert lowest_modes(*fields(0, 0.03), ref=a0)["H1x"] == pytest.approx(3.0 * ref["H1"], rel=1e-9)
+    assert lowest_modes(*fields(0, 0.03, shift=L / 4), ref=a0)["H1x"] == pytest.approx(0.0, abs=1e-12 * ref["H1"])
+    for branch in (1, 2):
+        assert lowest_modes(*fields(branch, 0.03), ref=a0)["H1x"] == pytest.approx(0.0, abs=1e-9 * ref["H1"])
+    with pytest.raises(ValueError, match="reference amplitudes"):
+        lowest_modes(*fields(0, 0.01), ref=a0[:2])
+
+
 def test_coarse_max_phi_is_the_densest_block_mean():
     n = np.full((8, 8), 0.2)
     n[0:2, 2:4] = [[0.5, 0.3], [0.3, 0.1]]  # mean 0.3 in one 2 x 2 block
@@ -130,6 +156,53 @@ def test_growth_fit_recovers_a_known_rate_from_noisy_replicas():
         fit_mean_growth(s, np.array(E), 30.0, 31.0)
 
 
+def _noise_fed_heat_mode(rng, lam, c, E0, R, s, ensembles):
+    """Linear SDE replicas of the heat mode at the DSMC's measured noise level: da = lam a ds + dW, 2 complex modes
+    per replica (the +-k pairs of the x and y modes), <|a(0)|^2> = E0 and <|a(s) - a(0) e^(lam s)|^2> =
+    c (e^(2 lam s) - 1) (the noise's share), sampled exactly at the times s.  Returns (energies, responses),
+    each (ensembles, R, len(s))."""
+    ds = s[1] - s[0]
+    f, sd = math.exp(lam * ds), math.sqrt(0.5 * c * (math.exp(2 * lam * ds) - 1.0))  # per real component
+    x = np.empty((ensembles, R, 4, s.size))
+    x[..., 0] = rng.normal(0.0, math.sqrt(0.5 * E0), (ensembles, R, 4))
+    for i in range(1, s.size):
+        x[..., i] = f * x[..., i - 1] + sd * rng.normal(size=(ensembles, R, 4))
+    return 0.5 * np.sum(x * x, axis=2), 0.5 * np.sum(x * x[..., :1], axis=2)
+
+
+def test_noise_fed_heat_mode_energy_fit_is_biased_and_the_response_fit_is_not():
+    """The heat-mode excess of the DSMC cluster compare (docs/clusters.md), on synthetic replicas with the known
+    rate lambda_h = 0.01716 and the noise feed measured in the 20-replica DSMC run (c/E0 = 0.45, 20 replicas):
+    the energy fit of <H1> over the compare's window s = 27.5-75.5 comes out at the rate an independent
+    computation gives, the least-squares log-slope of the analytic noise-fed mean (E0 + c) exp(2 lambda s) - c
+    (+6 %), within 3 ensemble standard errors, and more than 4 % high; the response fit (fit_mean_response) over
+    s = 10-55.5 recovers lambda within 3 ensemble standard errors and 1.5 %.  Exact exponentials give both rates
+    to round-off; responses whose replica sum is not positive are left out."""
+    rng = np.random.default_rng(16)
+    lam, c, E0, R, M = 0.0171554, 0.45, 1.0, 20, 300
+    s = np.arange(0.0, 80.0, 2.0)
+    E, X = _noise_fed_heat_mode(rng, lam, c, E0, R, s, M)
+    ok = (s >= 27.5) & (s <= 75.5)
+    analytic = 0.5 * np.polyfit(s[ok], np.log((E0 + c) * np.exp(2 * lam * s[ok]) - c), 1)[0]
+    assert analytic > 1.05 * lam
+    energy = np.array([fit_mean_growth(s, E[m], 27.5, 75.5).rate for m in range(M)])
+    resp = [fit_mean_response(s, X[m], 10.0, 55.5) for m in range(M)]
+    rates = np.array([f.rate for f in resp])
+    se_e, se_r = energy.std(ddof=1) / math.sqrt(M), rates.std(ddof=1) / math.sqrt(M)
+    assert abs(energy.mean() - analytic) < 3 * se_e, (energy.mean(), analytic, se_e)
+    assert energy.mean() > 1.04 * lam
+    assert abs(rates.mean() - lam) < 3 * se_r and abs(rates.mean() / lam - 1) < 0.015, (rates.mean(), se_r)
+    # the jackknife error of one ensemble is the spread of the ensembles (within 25 %)
+    assert np.mean([f.stderr for f in resp]) == pytest.approx(rates.std(ddof=1), rel=0.25)
+    exact = fit_mean_response(s, np.array([a * np.exp(lam * s) for a in (3.0, 1.0, 2.0)]), 10.0, 55.5)
+    assert exact.rate == pytest.approx(lam, rel=1e-10) and exact.power == 1 and exact.A == pytest.approx(2.0)
+    neg = np.array([np.exp(lam * s), np.exp(lam * s), -3.0 * np.exp(lam * s) * (s > 40)])
+    f = fit_mean_response(s, neg, 10.0, 55.5)
+    assert f.s_to == 40.0 and f.rate == pytest.approx(lam, rel=1e-10)
+    with pytest.raises(ValueError, match="positive response"):
+        fit_mean_response(s, -np.ones((3, s.size)), 10.0, 55.5)
+
+
 def test_doubling_time_interpolates_the_first_crossing():
     s = np.array([0.0, 10.0, 20.0, 30.0])
     assert first_crossing(s, np.array([0.1, 0.15, 0.25, 0.18]), 0.2) == pytest.approx(15.0)
@@ -155,7 +228,7 @@ def test_cluster_compare_end_to_end(tmp_path, monkeypatch, capsys):
     assert rc == 0, cap.err
     assert "cluster compare:" in cap.out and "shear rate lambda_perp(k1)" in cap.out and "s at max phi_c" in cap.out
     cols, meta = read_csv(out / "compare_clusters.csv")
-    assert list(cols["quantity"]) == ["shear_rate", "density_rate", "doubling_time"]
+    assert list(cols["quantity"]) == ["shear_rate", "density_rate", "density_rate_energy", "doubling_time"]
     for k in ("linear_theory", "hydro", "hydro_stderr", "dsmc", "dsmc_stderr", "dsmc_vs_theory_se", "paired_diff"):
         assert k in cols
     assert float(meta["alpha"]) == 0.9 and float(meta["phi"]) == 0.1 and meta["closure"] == "carnahan_starling"
@@ -180,6 +253,25 @@ def test_cluster_compare_end_to_end(tmp_path, monkeypatch, capsys):
         for key in ("S1", "E_perp1", "max_phi_coarse"):  # (H1 holds the cell T: estimated differently by the two)
             h, d = (float(np.asarray(ser[key], float)[m][0]) for m in at0)
             assert h == pytest.approx(d, rel=1e-9), (r, key, h, d)
+        for m in at0:  # the response's reference is each code's own first snapshot
+            assert float(np.asarray(ser["H1x"], float)[m][0]) == pytest.approx(float(np.asarray(ser["H1"], float)[m][0]),
+                                                                              rel=1e-12)
+    assert "heat_fit_window_s" in meta and "density_rate" in meta["rates"]
+    # the stored fields measured again (granhydro.compare_cluster.runs.reobserve) give the run's own series
+    from granhydro.compare_cluster.report import read_series
+    from granhydro.compare_cluster.runs import reobserve
+
+    _, h2, d2 = reobserve(out, 4)
+    h1, d1 = read_series(out / "compare_clusters_series.csv")
+    for a, b in ((h1, h2), (d1, d2)):
+        assert len(a) == len(b) == 3
+        for ra, rb in zip(a, b):
+            tb = {row["scaled_time"]: row for row in rb}
+            assert len(ra) >= 10 and sum(row["scaled_time"] in tb for row in ra) >= len(ra) - 1
+            for row in ra:
+                if row["scaled_time"] in tb:
+                    for key in ("S1", "H1", "H1x", "E_perp1"):
+                        assert tb[row["scaled_time"]][key] == pytest.approx(row[key], rel=1e-6, abs=1e-12), key
     rep, _ = read_csv(out / "compare_clusters_replicas.csv")
     assert list(rep["seed"]) == [0, 1, 2]
     for name in ("compare_clusters.png", "compare_T.png", "compare_fields.png"):
@@ -194,6 +286,7 @@ def test_cluster_compare_end_to_end(tmp_path, monkeypatch, capsys):
     (["--coarse-block", "5"], "--coarse-block = 5"),
     (["--kinetic"], "--kinetic"),
     (["domain.length=0.5"], "below the shear-mode critical length"),
+    (["--clusters", "initial.kind=shear"], "initial.kind = 'shear'"),
 ])
 def test_cluster_compare_refuses_bad_input(tmp_path, monkeypatch, capsys, extra, needle):
     case = tmp_path / "tiny.toml"
@@ -221,8 +314,10 @@ def test_dsmc_cluster_mode_growth_against_linear_theory(tmp_path):
     assert abs(h.rate / th["shear"] - 1) < 0.015, h
     assert d.stderr < 0.03 * th["shear"], d
     assert abs(d.rate - th["shear_cell"]) < 3 * d.stderr, (d.rate, d.stderr, th)
-    dh = res["fits"][("density", "dsmc")]
+    dh = res["fits"][("density", "dsmc")]  # the response: free of the noise feed (docs/clusters.md)
     assert abs(dh.rate - th["density"]) < 3 * dh.stderr, (dh.rate, dh.stderr, th)
+    hh = res["fits"][("density", "hydro")]  # the twins' heat response, linear within 5 % (measured -2.6 +- 3.0 %)
+    assert abs(hh.rate / th["density"] - 1) < 0.05, hh
     t_h, t_d = res["doubling"]["hydro"], res["doubling"]["dsmc"]
     assert t_h.count == t_d.count == 5
     p = res["paired"]["doubling"]

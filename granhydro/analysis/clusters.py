@@ -457,7 +457,8 @@ def finish_tables(dest, records, lin, meta: dict, suffix: str = "", plot: bool =
 # ---------------------------------------------------------------------------------------------
 # post-processing of a run directory
 # ---------------------------------------------------------------------------------------------
-def _read_vtr(path):
+def _read_vtr(path, names=("n", "U")):
+    """A :class:`granhydro.output.Snapshot` of a VTK snapshot with the cell fields ``names`` (scalars or 3-vectors)."""
     import pyvista as pv
 
     from ..output import Snapshot
@@ -469,7 +470,7 @@ def _read_vtr(path):
     dims = [int(x) - 1 for x in g.dimensions]
     shape = tuple(dims[:d])
     cd = {}
-    for name in ("n", "U"):
+    for name in names:
         a = np.asarray(g.cell_data[name])
         full = tuple(max(x, 1) for x in dims)
         cd[name] = a.reshape(full + a.shape[1:], order="F")[tuple([slice(None)] * d + [0] * (3 - d))] if a.ndim == 1 else \

@@ -6,12 +6,16 @@ Order: :func:`check` refuses a scene the comparison cannot serve (before anythin
 
 Measured, per code (the DSMC replicas; the hydro twins started from their initial particles):
 
-* the amplitude growth rates of the lowest-``|k|`` shear (vortex) mode, from ``E_perp1``, and of
-  the heat (density) mode, from ``H1``: ``ln <E>(s)`` fitted with ``2 lambda s`` (replica
-  mean) over the linear window ``s_from <= s <= s_lin`` (``s_lin``: where the rms velocity of the
-  lowest shear modes, ``u1 = sqrt(8 E_perp1 / N_cells)`` in v0_H, first reaches ``u_linear`` in
-  either code's replica mean), jackknife errors over replicas, against
-  :mod:`granhydro.stability` at ``k1``;
+* the amplitude growth rate of the lowest-``|k|`` shear (vortex) mode, from ``E_perp1``: ``ln <E>(s)``
+  fitted with ``2 lambda s`` (replica mean) over the linear window ``s_from <= s <= s_lin``
+  (``s_lin``: where the rms velocity of the lowest shear modes, ``u1 = sqrt(8 E_perp1 / N_cells)`` in
+  v0_H, first reaches ``u_linear`` in either code's replica mean), jackknife errors over replicas,
+  against :mod:`granhydro.stability` at ``k1``;
+* the heat (density) mode's rate from its response to the initial amplitude, ``H1x``
+  (:func:`~granhydro.compare_cluster.fits.fit_mean_response`: ``ln sum_r H1x_r`` fitted with
+  ``lambda s`` over ``heat_s_from <= s <= s_lin_heat``, ``u1`` reaching ``heat_u_linear``), free of
+  the part the DSMC's thermal noise feeds into the mode energy ``H1``; the energy fit of ``H1`` over
+  the shear window is kept as ``density_energy`` (it reads about 15 % high: docs/clusters.md);
 * the doubling time ``s_2``: the first time the coarse-grained max phi reaches ``doubling * phi``,
   per replica, mean and standard error, and the paired difference DSMC - hydro.
 """
@@ -50,6 +54,12 @@ class ClusterCompareSettings:
     s_from: float | None = None
     u_linear: float = 0.1  #: end of the linear window: rms velocity of the lowest shear modes [v0_H]
     doubling: float = 2.0  #: the doubling threshold of max phi_coarse, in units of the mean phi [-]
+    #: start of the heat-mode response window [1/nu_H] (the response has no noise-fed transient; past the DSMC's
+    #: kinetic relaxation of a few collisions)
+    heat_s_from: float = 10.0
+    #: end of the heat-mode window: rms velocity of the lowest shear modes [v0_H]; the vortices start to mix the
+    #: density mode earlier than they saturate (the twins' heat response leaves linear theory by 2-4 % at u1 = 0.1)
+    heat_u_linear: float = 0.05
 
 
 def is_cluster_scene(scene: Scene) -> bool:
@@ -64,9 +74,10 @@ def check(scene: Scene, settings: ClusterCompareSettings) -> None:
     if d != 2:
         raise ClusterCompareInputError(f"domain.dimension = {d}: the cluster compare needs a 2D box; "
                                        "valid: domain.dimension = 2 (1D/3D: compare without --clusters)")
-    if scene.initial.kind not in (InitialKind.HCS, InitialKind.NOISE):
+    if scene.initial.kind not in (InitialKind.HCS, InitialKind.NOISE, InitialKind.LONGITUDINAL):
         raise ClusterCompareInputError(f"initial.kind = {scene.initial.kind.value!r}: the cluster compare starts "
-                                       "from the HCS (plus noise); valid: hcs, noise")
+                                       "from the HCS (plus noise or a seeded heat mode); valid: hcs, noise, "
+                                       "longitudinal (with --clusters)")
     R = int(scene.dsmc.replicas)
     if R < MIN_REPLICAS:
         raise ClusterCompareInputError(f"dsmc.replicas = {R}: the cluster compare needs at least {MIN_REPLICAS} "
@@ -146,7 +157,7 @@ def analyse(scene: Scene, settings: ClusterCompareSettings, hrows, drows) -> dic
     ``compare_clusters_series.csv`` holds, :func:`~granhydro.compare_cluster.report.read_series`)."""
     from dataclasses import replace
 
-    from .fits import common_grid, doubling_times, estimate, fit_mean_growth, paired_jackknife
+    from .fits import common_grid, doubling_times, estimate, fit_mean_growth, fit_mean_response, paired_jackknife
     from .observables import linear_rates, lowest_modes
     from .runs import replica_series
 
@@ -155,6 +166,7 @@ def analyse(scene: Scene, settings: ClusterCompareSettings, hrows, drows) -> dic
     lin = scene.linear()
     k1 = lowest_modes(np.zeros(shape), np.zeros((2,) + tuple(shape)), tuple(scene.box_sigma()))["k1"]
     theory = linear_rates(lin, k1)
+    theory["density_energy"] = theory["density"]
     cell = collision_cell_bias(scene)
     # the shear rate with the DSMC's expected viscosity at its collision-cell size: lambda(k) = zeta*/2 - eta* k^2
     theory["shear_cell"] = theory["shear"] - cell["viscosity_bias"] * (float(lin.shear(0.0)) - theory["shear"])
@@ -167,24 +179,42 @@ def analyse(scene: Scene, settings: ClusterCompareSettings, hrows, drows) -> dic
     n_d = min(len(r) for r in drows)
     s_d = np.array([r["scaled_time"] for r in drows[0][:n_d]])
     series = {}
-    for key in ("E_perp1", "H1", "S1", "max_phi_coarse"):
+    keys = ["E_perp1", "H1", "S1", "max_phi_coarse"]
+    has_response = all("H1x" in row for rr in list(drows) + list(hrows) for row in rr)
+    if has_response:
+        keys.append("H1x")
+    for key in keys:
         series[("dsmc", key)] = np.array([[row[key] for row in rr[:n_d]] for rr in drows], dtype=float)
-        series[("hydro", key)] = common_grid(replica_series(hrows, key), s_d)
+        series[("hydro", key)] = common_grid(replica_series(hrows, key), s_d, log=(key != "H1x"))
     u1 = {code: _u1(np.nanmean(series[(code, "E_perp1")], axis=0), ncells) for code in ("hydro", "dsmc")}
-    over = np.nonzero((u1["hydro"] >= settings.u_linear) | (u1["dsmc"] >= settings.u_linear))[0]
-    s_lin = float(s_d[over[0]]) if over.size else float(s_d[-1])
+
+    def first_over(u):
+        over = np.nonzero((u1["hydro"] >= u) | (u1["dsmc"] >= u))[0]
+        return (float(s_d[over[0]]) if over.size else float(s_d[-1])), bool(over.size)
+
+    s_lin, reached = first_over(settings.u_linear)
+    s_lin_heat, _ = first_over(settings.heat_u_linear)
     notes = []
-    if not over.size:
+    if not reached:
         notes.append(f"the lowest shear modes stayed below u1 = {settings.u_linear} (v0_H) up to s = {s_d[-1]:.4g}: "
                      "the whole run is the fit window")
     fits = {}
-    for mode, key in (("shear", "E_perp1"), ("density", "H1")):
+    windows = {"shear": (settings.s_from, s_lin), "density_energy": (settings.s_from, s_lin),
+               "density": (settings.heat_s_from, s_lin_heat)}
+    for mode, key, fit in (("shear", "E_perp1", fit_mean_growth), ("density_energy", "H1", fit_mean_growth),
+                           ("density", "H1x", fit_mean_response)):
         for code in ("hydro", "dsmc"):
+            if (code, key) not in series:
+                fits[(mode, code)] = None
+                continue
             try:
-                fits[(mode, code)] = fit_mean_growth(s_d, series[(code, key)], settings.s_from, s_lin)
+                fits[(mode, code)] = fit(s_d, series[(code, key)], *windows[mode])
             except ValueError as exc:
                 fits[(mode, code)] = None
                 notes.append(f"{code} {mode} rate: {exc}")
+    if not has_response:
+        notes.append("the series have no H1x (written before the heat-mode response existed): the heat rate is the "
+                     "energy fit only; granhydro.compare_cluster.runs.reobserve measures H1x from the stored fields")
     # doubling: each replica on its own samples (they may stop at different times)
     rows_of = {"hydro": hrows, "dsmc": drows}
     doubling = {code: doubling_times(replica_series(rows_of[code], "max_phi_coarse"), phi, settings.doubling)
@@ -195,11 +225,12 @@ def analyse(scene: Scene, settings: ClusterCompareSettings, hrows, drows) -> dic
             notes.append(f"{code}: {miss} of {R} replicas did not reach max phi_coarse = {settings.doubling * phi:.4g} "
                          f"by the end of the run (raise stop.scaled_time)")
     paired = {}
-    for mode in ("shear", "density"):
+    for mode in ("shear", "density", "density_energy"):
         a, c = fits[(mode, "dsmc")], fits[(mode, "hydro")]
         paired[mode] = paired_jackknife(a, c) if a is not None and c is not None else (math.nan, math.nan)
     paired["doubling"] = estimate(np.array(doubling["dsmc"].values) - np.array(doubling["hydro"].values))
     return {"scene": scene, "settings": settings, "k1": k1, "k1_l": k1 * lin.l, "theory": theory, "fits": fits,
-            "doubling": doubling, "paired": paired, "s_lin": s_lin, "s": s_d, "series": series,
+            "doubling": doubling, "paired": paired, "s_lin": s_lin, "s_lin_heat": s_lin_heat, "windows": windows,
+            "s": s_d, "series": series,
             "coarse": shape[0] // int(settings.coarse_block), "hydro_rows": hrows, "dsmc_rows": drows, "notes": notes,
             "replicas": R, "particles": int(scene.dsmc.particles), "lin": lin, "cell": cell}

@@ -13,8 +13,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["ReplicaEstimate", "GrowthFit", "estimate", "log_slope", "fit_growth", "fit_mean_growth", "common_grid",
-           "first_crossing", "doubling_times", "paired_jackknife"]
+__all__ = ["ReplicaEstimate", "GrowthFit", "estimate", "log_slope", "fit_growth", "fit_mean_growth",
+           "fit_mean_response", "common_grid", "first_crossing", "doubling_times", "paired_jackknife"]
 
 
 @dataclass(frozen=True)
@@ -93,6 +93,7 @@ class GrowthFit:
     points: int
     replicas: int
     jackknife: tuple  # the leave-one-out rates (for paired differences)
+    power: int = 2  # <E>(s) = A exp(power lambda s): 2 for an energy, 1 for a response (fit_mean_response)
 
     def sigmas(self, other: "GrowthFit | float") -> float:
         if isinstance(other, GrowthFit):
@@ -101,11 +102,15 @@ class GrowthFit:
         return (self.rate - float(other)) / self.stderr if self.stderr > 0 else math.nan
 
 
-def common_grid(runs, s):
-    """Each replica's ``(s_r, E_r)`` interpolated (in ``ln E``) onto the sample times ``s``: array ``(R, len(s))``."""
+def common_grid(runs, s, log: bool = True):
+    """Each replica's ``(s_r, E_r)`` interpolated (in ``ln E``; ``log=False``: linearly, for a response that may
+    change sign) onto the sample times ``s``: array ``(R, len(s))``."""
     out = []
     for s_r, E_r in runs:
         s_r, E_r = np.asarray(s_r, dtype=float), np.asarray(E_r, dtype=float)
+        if not log:
+            out.append(np.interp(s, s_r, E_r, left=np.nan, right=np.nan))
+            continue
         with np.errstate(divide="ignore", invalid="ignore"):
             out.append(np.exp(np.interp(s, s_r, np.log(np.maximum(E_r, 1e-300)), left=np.nan, right=np.nan)))
     return np.array(out)
@@ -137,6 +142,43 @@ def fit_mean_growth(s, E, s_from: float, s_to: float) -> GrowthFit:
     jk = tuple(one(np.delete(E[:, ok], r, axis=0))[0] for r in range(R)) if R >= 3 else ()
     se = float(math.sqrt((R - 1) / R * np.sum((np.array(jk) - np.mean(jk)) ** 2))) if jk else math.nan
     return GrowthFit(float(lam), se, A, float(ss[0]), float(ss[-1]), npts, R, jk)
+
+
+def fit_mean_response(s, X, s_from: float, s_to: float) -> GrowthFit:
+    """Amplitude rate ``lambda`` of a mode's response to its initial amplitude, ``X_r(s) = Re a_r(s) conj(a_r(0))``
+    per replica (``(R, len(s))``, common times ``s``; :func:`~granhydro.compare_cluster.observables.observe`'s
+    ``H1x``): the least-squares slope of ``ln sum_r X_r`` over ``s_from <= s <= s_to`` (one power of the
+    amplitude: not halved); error: jackknife over replicas.
+
+    Why not :func:`fit_mean_growth` of the energies: a mode fed by a noise source (the DSMC's thermal
+    fluctuations, which go on after ``s = 0``: fluctuating hydrodynamics) has the mean energy
+    ``(E0 + c) exp(2 lambda s) - c``, whose log-slope exceeds ``2 lambda`` until the mode has outgrown the fed
+    part ``c`` many times: the slowly growing heat mode never does before the clusters form (docs/clusters.md:
+    +6 % at the measured ``c/E0 = 0.45``).  The noise after ``s = 0`` is uncorrelated with ``a(0)``, so
+    ``< Re a(s) conj(a(0)) > = <|a(0)|^2> exp(lambda s)`` exactly in linear theory, whatever the noise (it only
+    adds scatter).  Samples where the replica sum (or a leave-one-out sum) is not positive are left out.
+    """
+    s = np.asarray(s, dtype=float)
+    X = np.atleast_2d(np.asarray(X, dtype=float))
+    R = X.shape[0]
+    tot = X.sum(axis=0)
+    ok = (s >= s_from) & (s <= s_to) & np.all(np.isfinite(X), axis=0) & (tot > 0)
+    if R >= 3:
+        ok &= np.all(tot[None, :] - X > 0, axis=0)
+    npts = int(np.count_nonzero(ok))
+    if npts < 3:
+        raise ValueError(f"fit window s = [{s_from:.4g}, {s_to:.4g}] holds {npts} samples with a positive response; "
+                         "need at least 3 (a longer run, a denser output.snapshot_interval, or more replicas)")
+    ss = s[ok]
+
+    def one(Xs):
+        r, lnA = np.polyfit(ss, np.log(Xs.mean(axis=0)), 1)
+        return float(r), math.exp(lnA)
+
+    lam, A = one(X[:, ok])
+    jk = tuple(one(np.delete(X[:, ok], r, axis=0))[0] for r in range(R)) if R >= 3 else ()
+    se = float(math.sqrt((R - 1) / R * np.sum((np.array(jk) - np.mean(jk)) ** 2))) if jk else math.nan
+    return GrowthFit(lam, se, A, float(ss[0]), float(ss[-1]), npts, R, jk, power=1)
 
 
 def paired_jackknife(a: GrowthFit, b: GrowthFit) -> tuple[float, float]:

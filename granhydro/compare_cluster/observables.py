@@ -11,6 +11,11 @@ on the grid of :func:`granhydro.analysis.clusters.wavenumbers`):
   variance ``v``: ``S = v``); their shells ``rint(|k|/dk) = 1`` also hold the ``(+-1, +-1)`` modes
   at ``sqrt(2) k1``, which grow at other rates, so the fits use the pure ``|k| = k1`` modes.
   ``E_par1`` is the compressive part of the same modes.
+* ``H1x``: the heat-mode *response*, ``< Re a_k(s) conj(a_k(0)) > / N`` over the same modes, ``a_k`` the heat-mode
+  amplitude (:func:`heat_mode_left`) and ``a_k(0)`` that of the run's first snapshot (its own reference; at
+  ``s = 0``, ``H1x = H1``).  The thermal noise a DSMC keeps generating after ``s = 0`` is uncorrelated with
+  ``a_k(0)``, so the replica mean of ``H1x`` grows as ``exp(lambda_h s)`` (one power: an amplitude) with no
+  noise-fed part, where the mean of ``H1`` grows as ``(H1(0) + c) exp(2 lambda_h s) - c`` (docs/clusters.md).
 * ``max_phi_coarse``: the largest solid fraction of the coarse cells, ``coarse`` x ``coarse``
   blocks of the grid (``phi = pi n / 6``): the cluster density on a scale where the DSMC's
   particle noise is small.
@@ -28,10 +33,10 @@ import numpy as np
 from ..analysis.clusters import linear_density_rate, wavenumbers
 from ..closures import phi_from_n
 
-__all__ = ["lowest_modes", "coarse_max_phi", "observe", "linear_rates", "OBSERVABLES"]
+__all__ = ["lowest_modes", "coarse_max_phi", "observe", "mode_reference", "linear_rates", "OBSERVABLES"]
 
 #: The per-snapshot quantities :func:`observe` returns, in order.
-OBSERVABLES = ("S1", "H1", "E_perp1", "E_par1", "max_phi_coarse", "rho_rms")
+OBSERVABLES = ("S1", "H1", "H1x", "E_perp1", "E_par1", "max_phi_coarse", "rho_rms")
 
 
 def _scaled_fields(snap):
@@ -47,9 +52,11 @@ def _scaled_fields(snap):
     return rho, u, dtheta, tuple(snap.lengths)
 
 
-def lowest_modes(rho, u, lengths, theta=None, lin=None) -> dict:
+def lowest_modes(rho, u, lengths, theta=None, lin=None, ref=None) -> dict:
     """``S1``, ``E_perp1``, ``E_par1`` (module docstring), ``k1`` (1/sigma) and, with ``theta`` (``T/T_H - 1``)
-    and ``lin`` (a :class:`granhydro.stability.LinearHCS`), ``H1``: the heat-mode energy of those modes."""
+    and ``lin`` (a :class:`granhydro.stability.LinearHCS`), ``H1``: the heat-mode energy of those modes,
+    ``heat_amplitudes`` (their complex heat-mode amplitudes ``a_k``, FFT normalisation) and ``H1x``, the response
+    ``< Re a_k conj(ref_k) > / N`` to the reference amplitudes ``ref`` (default: ``a_k`` itself, ``H1x = H1``)."""
     rho = np.asarray(rho, dtype=float)
     shape = rho.shape
     K, kmag, _, dk = wavenumbers(shape, lengths)
@@ -67,6 +74,11 @@ def lowest_modes(rho, u, lengths, theta=None, lin=None) -> dict:
         tk = np.fft.fftn(np.asarray(theta, dtype=float))[sel]
         a = heat_mode_left(lin, dk) @ np.vstack([rk, par, tk])
         out["H1"] = float(np.mean(np.abs(a) ** 2) / N)
+        a0 = a if ref is None else np.asarray(ref, dtype=complex)
+        if a0.shape != a.shape:
+            raise ValueError(f"ref: {a0.shape[0]} reference amplitudes for {a.shape[0]} modes of |k| = k1")
+        out["H1x"] = float(np.mean(np.real(a * np.conj(a0))) / N)
+        out["heat_amplitudes"] = a
     return out
 
 
@@ -90,13 +102,21 @@ def coarse_max_phi(n, coarse: int) -> float:
     return float(phi_from_n(blocks.max()))
 
 
-def observe(snap, coarse: int, lin) -> dict:
+def mode_reference(snap, lin) -> np.ndarray:
+    """The heat-mode amplitudes ``a_k`` of the ``|k| = k1`` modes of one snapshot: the reference of ``H1x``
+    (:func:`observe`), taken from a run's first snapshot."""
+    rho, u, dtheta, lengths = _scaled_fields(snap)
+    return lowest_modes(rho, u, lengths, dtheta, lin)["heat_amplitudes"]
+
+
+def observe(snap, coarse: int, lin, ref=None) -> dict:
     """The :data:`OBSERVABLES` of one snapshot (``coarse`` cells per side for max phi; ``lin`` for the heat
-    mode), with its ``scaled_time``."""
+    mode; ``ref`` the reference heat-mode amplitudes of ``H1x``, :func:`mode_reference` of the run's first
+    snapshot, default this snapshot's own), with its ``scaled_time``."""
     rho, u, dtheta, lengths = _scaled_fields(snap)
     out = {"scaled_time": float(snap.scaled_time)}
-    m = lowest_modes(rho, u, lengths, dtheta, lin)
-    out.update({k: m[k] for k in ("S1", "H1", "E_perp1", "E_par1")})
+    m = lowest_modes(rho, u, lengths, dtheta, lin, ref)
+    out.update({k: m[k] for k in ("S1", "H1", "H1x", "E_perp1", "E_par1")})
     out["max_phi_coarse"] = coarse_max_phi(snap.cell_data["n"], coarse)
     out["rho_rms"] = float(np.sqrt(np.mean(rho * rho)))
     return out

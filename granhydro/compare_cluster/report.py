@@ -1,13 +1,15 @@
 """The cluster compare's outputs (writers only read the results): CSVs, PNGs and the printed table.
 
-* ``compare_clusters.csv``: one row per quantity (``shear_rate``, ``density_rate``: amplitude rates
-  lambda in units nu_H at ``k1``; ``doubling_time``: ``s_2`` in 1/nu_H) with the columns
+* ``compare_clusters.csv``: one row per quantity (``shear_rate``, ``density_rate`` (the heat mode's response
+  to its initial amplitude), ``density_rate_energy`` (the heat-mode energy fit, biased up by the DSMC's noise
+  feed: docs/clusters.md): amplitude rates lambda in units nu_H at ``k1``; ``doubling_time``: ``s_2`` in
+  1/nu_H) with the columns
   ``linear_theory, hydro, hydro_stderr, dsmc, dsmc_stderr, dsmc_vs_theory_rel, dsmc_vs_theory_se,
   linear_theory_cell_viscosity, dsmc_vs_theory_cell_se, dsmc_vs_hydro_se, paired_diff,
   paired_diff_stderr`` (standard errors over replicas; ``linear_theory_cell_viscosity``: the shear
   rate with the viscosity bias expected at the DSMC's collision-cell size);
 * ``compare_clusters_replicas.csv``: per replica its seed, both doubling times and the paired difference;
-* ``compare_clusters_series.csv``: per code, replica and sample time ``S1, H1, E_perp1, max_phi_coarse``;
+* ``compare_clusters_series.csv``: per code, replica and sample time ``S1, H1, H1x, E_perp1, max_phi_coarse``;
 * ``compare_clusters.png``: ``E_perp1`` and ``H1`` (replica means, DSMC error bars) against
   ``s`` with the linear-theory slopes, and ``max phi_coarse`` with the doubling level and times;
 * ``compare_T.png``, ``compare_fields.png``: as the other compare (granhydro.commands.compare),
@@ -25,7 +27,9 @@ import numpy as np
 
 __all__ = ["write_report", "write_tables", "mode_figure", "table_lines", "quantity_rows", "metadata", "read_series"]
 
-QUANTITIES = ("shear_rate", "density_rate", "doubling_time")
+QUANTITIES = ("shear_rate", "density_rate", "density_rate_energy", "doubling_time")
+#: the series columns of compare_clusters_series.csv (H1x: absent in folders written before it existed)
+SERIES = ("scaled_time", "S1", "H1", "H1x", "E_perp1", "max_phi_coarse")
 COLORS = {"hydro": "C0", "dsmc": "C3"}
 
 
@@ -40,9 +44,13 @@ def metadata(res) -> dict:
         particles=res["particles"], cells=" x ".join(map(str, shape)),
         box_sigma=" x ".join(f"{L:.6g}" for L in sc.box_sigma()), k1_sigma=res["k1"], k1_l=res["k1_l"],
         coarse_cells=f"{res['coarse']} per side (blocks of {st.coarse_block} x {st.coarse_block} cells)",
-        fit_window_s=f"[{st.s_from:.4g}, {res['s_lin']:.6g}] (ends where u1 reaches {st.u_linear:g} v0_H)",
-        rates="amplitude rates lambda per unit scaled time s (units nu_H): ln <E>(s) = const + 2 lambda s, "
-              "jackknife over replicas",
+        fit_window_s=f"[{st.s_from:.4g}, {res['s_lin']:.6g}] (ends where u1 reaches {st.u_linear:g} v0_H; "
+                     "shear_rate, density_rate_energy)",
+        heat_fit_window_s=f"[{st.heat_s_from:.4g}, {res['s_lin_heat']:.6g}] (ends where u1 reaches "
+                          f"{st.heat_u_linear:g} v0_H; density_rate)",
+        rates="amplitude rates lambda per unit scaled time s (units nu_H): energies ln <E>(s) = const + 2 lambda s "
+              "(shear_rate, density_rate_energy); the heat-mode response ln <H1x>(s) = const + lambda s "
+              "(density_rate); jackknife over replicas",
         doubling=f"first s with max phi_coarse >= {st.doubling:g} x phi; mean and std/sqrt(R) over replicas",
         initial_noise="hydro twin r starts from the cell sums of DSMC replica r's initial particles",
         dsmc_scheme=res.get("dsmc_scheme", ""), dsmc_kernel=res.get("dsmc_kernel", ""),
@@ -68,7 +76,7 @@ def quantity_rows(res):
     """``{quantity: dict of the columns}``."""
     out = {}
     th = res["theory"]
-    for q, mode in (("shear_rate", "shear"), ("density_rate", "density")):
+    for q, mode in (("shear_rate", "shear"), ("density_rate", "density"), ("density_rate_energy", "density_energy")):
         h, d = res["fits"][(mode, "hydro")], res["fits"][(mode, "dsmc")]
         hv, he = (h.rate, h.stderr) if h is not None else (math.nan, math.nan)
         dv, de = (d.rate, d.stderr) if d is not None else (math.nan, math.nan)
@@ -106,10 +114,12 @@ def table_lines(res) -> list[str]:
     head = (f"cluster compare: {shape[0]} x {shape[1]} cells, box {L[0]:.4g} x {L[1]:.4g} sigma, alpha = "
             f"{sc.material.alpha:g}, phi = {sc.material.phi:g}, {sc.material.closure}, {sc.material.transport}; "
             f"{res['replicas']} replicas x {res['particles']} particles; k1 l = {res['k1_l']:.4g}; "
-            f"fit window s = [{res['settings'].s_from:.4g}, {res['s_lin']:.4g}]")
+            f"fit window s = [{res['settings'].s_from:.4g}, {res['s_lin']:.4g}] (heat response: "
+            f"[{res['settings'].heat_s_from:.4g}, {res['s_lin_heat']:.4g}])")
     lines = [head, f"{'quantity':<28}{'linear theory':>14}{'hydro twins':>22}{'DSMC':>22}{'DSMC-theory':>20}"
                    f"{'DSMC-hydro':>12}{'paired DSMC-hydro':>24}"]
     names = {"shear_rate": "shear rate lambda_perp(k1)", "density_rate": "heat rate lambda_h(k1)",
+             "density_rate_energy": "  heat, energy fit (biased)",
              "doubling_time": f"s at max phi_c = {res['settings'].doubling:g} phi"}
     for q in QUANTITIES:
         r = rows[q]
@@ -132,7 +142,7 @@ def read_series(path) -> tuple[list, list]:
     from ..output import read_csv
 
     cols, _ = read_csv(path)
-    keys = ("scaled_time", "S1", "H1", "E_perp1", "max_phi_coarse")
+    keys = tuple(k for k in SERIES if k in cols)
     out = {"hydro": {}, "dsmc": {}}
     for i, code in enumerate(cols["code"]):
         out[str(code)].setdefault(int(cols["replica"][i]), []).append({k: float(cols[k][i]) for k in keys})
@@ -163,13 +173,14 @@ def write_tables(out: Path, res) -> None:
     write_csv(out / "compare_clusters_replicas.csv",
               {"replica": list(range(R)), "seed": [seed0 + r for r in range(R)], "hydro_doubling_time": list(h),
                "dsmc_doubling_time": list(d), "paired_diff": [a - b for a, b in zip(d, h)]}, meta)
-    ser = {"code": [], "replica": [], "scaled_time": [], "S1": [], "H1": [], "E_perp1": [], "max_phi_coarse": []}
+    keys = [k for k in SERIES if all(k in row for rr in list(res["hydro_rows"]) + list(res["dsmc_rows"]) for row in rr)]
+    ser = {"code": [], "replica": [], **{k: [] for k in keys}}
     for code, rr_all in (("hydro", res["hydro_rows"]), ("dsmc", res["dsmc_rows"])):
         for r, rr in enumerate(rr_all):
             for row in rr:
                 ser["code"].append(code)
                 ser["replica"].append(r)
-                for k in ("scaled_time", "S1", "H1", "E_perp1", "max_phi_coarse"):
+                for k in keys:
                     ser[k].append(row[k])
     write_csv(out / "compare_clusters_series.csv", ser, meta)
 
@@ -187,31 +198,41 @@ def mode_figure(path, res):
     R = res["replicas"]
     th = res["theory"]
     fig, axes = plt.subplots(1, 3, figsize=(16, 4.6), constrained_layout=True)
-    for ax, (mode, key, label) in zip(axes[:2], (("shear", "E_perp1", r"$E_{\perp}(k_1)$: shear (vortex) mode"),
-                                                 ("density", "H1", r"$H(k_1)$: heat (density) mode"))):
+    panels = ((axes[0], "shear", "E_perp1", r"$E_{\perp}(k_1)$: shear (vortex) mode", 1.0),
+              (axes[1], "density", "H1x", r"heat mode: response $H_x(k_1)$ (dots), energy $H(k_1)$ (faint)", 1.0),
+              (axes[1], "density_energy", "H1", None, 0.35))
+    for ax, mode, key, label, alpha in panels:
+        if ("dsmc", key) not in res["series"]:
+            continue
         for code, fmt in (("hydro", "-"), ("dsmc", "o")):
             Y = res["series"][(code, key)]
             m = np.nanmean(Y, axis=0)
             if code == "dsmc":
                 e = np.nanstd(Y, axis=0, ddof=1) / math.sqrt(R)
-                ax.errorbar(s, m, yerr=e, fmt=fmt, ms=2.5, lw=0.8, color=COLORS[code], label=f"DSMC (mean of {R} replicas)")
+                ax.errorbar(s, m, yerr=e, fmt=fmt, ms=2.5, lw=0.8, color=COLORS[code], alpha=alpha,
+                            label=f"DSMC {key} (mean of {R} replicas)")
             else:
-                ax.plot(s, m, fmt, color=COLORS[code], label=f"hydro twins (mean of {R})")
+                ax.plot(s, m, fmt, color=COLORS[code], alpha=alpha, label=f"hydro twins {key} (mean of {R})")
             f = res["fits"][(mode, code)]
             if f is not None:
                 x = np.linspace(f.s_from, f.s_to, 50)
-                ax.plot(x, f.A * np.exp(2 * f.rate * x), "--", lw=2, color=COLORS[code], alpha=0.6,
-                        label=f"{code} fit: lambda = {f.rate:.4g} +- {f.stderr:.2g}")
+                ax.plot(x, f.A * np.exp(f.power * f.rate * x), "--", lw=2, color=COLORS[code], alpha=0.6 * alpha,
+                        label=f"{code} {key} fit: lambda = {f.rate:.4g} +- {f.stderr:.2g}")
         f = res["fits"][(mode, "dsmc")] or res["fits"][(mode, "hydro")]
         if f is not None:
             x = np.linspace(f.s_from, f.s_to, 50)
-            y0 = f.A * math.exp(2 * f.rate * x[0])
-            ax.plot(x, y0 * np.exp(2 * th[mode] * (x - x[0])), "k:", lw=1.2, label=f"linear theory: lambda = {th[mode]:.4g}")
-        ax.axvspan(res["settings"].s_from, res["s_lin"], color="0.92", zorder=0)
+            y0 = f.A * math.exp(f.power * f.rate * x[0])
+            ax.plot(x, y0 * np.exp(f.power * th[mode] * (x - x[0])), "k:", lw=1.2, alpha=alpha,
+                    label=f"linear theory: lambda = {th[mode]:.4g}")
         ax.set_yscale("log")
+        if label is None:
+            continue
+        a, b = res["windows"][mode]
+        ax.axvspan(a, b, color="0.92", zorder=0)
         ax.set_xlabel(r"scaled time s  [$1/\nu_H$]")
         ax.set_title(label + f", $k_1 l$ = {res['k1_l']:.3g}", fontsize=10)
-        ax.legend(fontsize=7)
+    for ax in axes[:2]:
+        ax.legend(fontsize=6)
     ax = axes[2]
     phi = float(sc.material.phi)
     for code, fmt in (("hydro", "-"), ("dsmc", "o")):

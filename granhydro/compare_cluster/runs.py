@@ -23,9 +23,10 @@ import numpy as np
 
 from ..output import Schedule
 from ..output.writers import Writer
-from .observables import observe
+from .observables import mode_reference, observe
 
-__all__ = ["hydro_initial_state", "ObservablesWriter", "run_hydro_twins", "run_dsmc_replicas", "replica_series"]
+__all__ = ["hydro_initial_state", "ObservablesWriter", "run_hydro_twins", "run_dsmc_replicas", "replica_series",
+           "dsmc_window_rows", "reobserve"]
 
 
 def hydro_initial_state(scene, replica: int) -> np.ndarray:
@@ -49,17 +50,21 @@ def hydro_initial_state(scene, replica: int) -> np.ndarray:
 
 
 class ObservablesWriter(Writer):
-    """A writer that keeps :func:`observe` of every snapshot it is scheduled for (in memory; reads only)."""
+    """A writer that keeps :func:`observe` of every snapshot it is scheduled for (in memory; reads only); the
+    first snapshot's heat-mode amplitudes are the reference of ``H1x``."""
 
     def __init__(self, schedule, coarse: int, lin, keep: bool = False):
         super().__init__(schedule)
         self.coarse, self.lin, self.keep = coarse, lin, keep
         self.rows: list[dict] = []
         self.snapshots: list = []  # with ``keep``: the snapshots themselves (the fields figure)
+        self.ref = None  # the heat-mode amplitudes of the first snapshot
 
     def write(self, clock, snapshot, diagnostics) -> None:
         snap = snapshot.get()
-        row = observe(snap, self.coarse, self.lin)
+        if self.ref is None:
+            self.ref = mode_reference(snap, self.lin)
+        row = observe(snap, self.coarse, self.lin, self.ref)
         self.rows = [r for r in self.rows if r["step"] != clock.step] + [dict(step=clock.step, **row)]
         if self.keep:
             self.snapshots.append(snap)
@@ -99,26 +104,66 @@ def run_dsmc_replicas(scene, out: Path, coarse: int, progress: bool = False):
     from dsmc.observables import make_snapshot
 
     summary = run_scene(scene, out, force=True, progress=progress)
+    rows, snaps = [], []
+    for i, ws in enumerate(summary["replica_windows"]):
+        rr, ss = dsmc_window_rows(scene, ws, coarse, keep=(i == 0))
+        rows.append(rr)
+        snaps = snaps or ss
+    return rows, summary, snaps
+
+
+def dsmc_window_rows(scene, windows, coarse: int, keep: bool = False):
+    """The :func:`observe` rows of one DSMC replica's windows (in step order; the first window is the reference
+    of ``H1x``), each at its window's centre time; with ``keep`` also the snapshots.  Returns ``(rows, snaps)``."""
+    from dsmc.engine import SceneDSMC
+    from dsmc.observables import make_snapshot
+
     meta_sim = SceneDSMC(scene, 0, particles=False)
     ds = meta_sim.ds
     lin = scene.linear()
-    rows, snaps = [], []
-    for i, ws in enumerate(summary["replica_windows"]):
-        rr = []
-        for w in ws:
-            steps = int(w["steps"])
-            snap = make_snapshot(meta_sim, w["fields"], w["errors"] or {k: np.zeros_like(np.asarray(v, float))
-                                                                       for k, v in w["fields"].items()},
-                                 steps, 1, int(w["step"]), float(w["time"]), float(w["scaled_time"]),
-                                 float(w["collisions_per_particle"]))
-            row = observe(snap, coarse, lin)
-            if i == 0:
-                snaps.append(snap)
-            # the window averages the steps (s - steps ds, s]: its centre is the time it stands for
-            row["scaled_time"] = float(w["scaled_time"]) - 0.5 * (steps - 1) * ds if int(w["step"]) else 0.0
-            rr.append(dict(step=int(w["step"]), **row))
-        rows.append(sorted(rr, key=lambda r: r["scaled_time"]))
-    return rows, summary, snaps
+    rr, snaps, ref = [], [], None
+    for w in sorted(windows, key=lambda w: int(w["step"])):
+        steps = int(w["steps"])
+        snap = make_snapshot(meta_sim, w["fields"], w["errors"] or {k: np.zeros_like(np.asarray(v, float))
+                                                                   for k, v in w["fields"].items()},
+                             steps, 1, int(w["step"]), float(w["time"]), float(w["scaled_time"]),
+                             float(w["collisions_per_particle"]))
+        if ref is None:
+            ref = mode_reference(snap, lin)
+        row = observe(snap, coarse, lin, ref)
+        if keep:
+            snaps.append(snap)
+        # the window averages the steps (s - steps ds, s]: its centre is the time it stands for
+        row["scaled_time"] = float(w["scaled_time"]) - 0.5 * (steps - 1) * ds if int(w["step"]) else 0.0
+        rr.append(dict(step=int(w["step"]), **row))
+    return sorted(rr, key=lambda r: r["scaled_time"]), snaps
+
+
+def reobserve(folder: Path, coarse: int):
+    """The observables of a finished compare folder measured again from its stored fields (the DSMC replicas'
+    ``dsmc/replica_NNN/windows/*.npz`` and the hydro twins' ``hydro/replica_NNN/fields_*.vtr``) with the current
+    :func:`observe`: ``(scene, hydro rows, dsmc rows)``, what :func:`granhydro.compare_cluster.compare.analyse`
+    takes.  For a folder written before ``H1x`` existed (benchmarks/heat_mode_response.py)."""
+    from dsmc.replica_loop import WINDOWS_DIR, _load_windows
+
+    from ..analysis.clusters import _read_vtr
+    from ..scene import load_scene
+
+    folder = Path(folder)
+    scene = load_scene(str(folder / "dsmc" / "case.toml"))
+    lin = scene.linear()
+    drows = [dsmc_window_rows(scene, _load_windows(d / WINDOWS_DIR, 1 << 62), coarse)[0]
+             for d in sorted((folder / "dsmc").glob("replica_*"))]
+    hrows = []
+    for d in sorted((folder / "hydro").glob("replica_*")):
+        snaps = sorted((_read_vtr(f, ("n", "U", "T")) for f in d.glob("fields_*.vtr")), key=lambda s: s.step)
+        if not snaps:
+            raise FileNotFoundError(f"no fields_*.vtr in {str(d)!r}: the hydro twins' snapshots are needed")
+        ref = mode_reference(snaps[0], lin)
+        hrows.append([dict(step=s.step, **observe(s, coarse, lin, ref)) for s in snaps])
+    if len(hrows) != len(drows):
+        raise ValueError(f"{folder}: {len(hrows)} hydro twins for {len(drows)} DSMC replicas")
+    return scene, hrows, drows
 
 
 def replica_series(rows_per_replica, key: str) -> list[tuple[np.ndarray, np.ndarray]]:

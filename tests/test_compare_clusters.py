@@ -301,7 +301,8 @@ def test_dsmc_cluster_mode_growth_against_linear_theory(tmp_path):
     """The packaged cluster_2d_dsmc scene (5 replicas x 1e5 particles, ~5 min of one idle core): the hydro twins'
     shear rate is linear theory within 1.5 % (the window ends at u1 = 0.1 v0_H: -0.9 % of saturation measured);
     the DSMC's shear rate is the linear theory at its collision cells' expected viscosity (docs/accuracy.md)
-    within 3 jackknife errors (the error itself below 3 %), its heat-mode rate linear theory within 3 errors;
+    within 3 jackknife errors (the error itself below 3 %), its heat-mode rate (the response to the initial
+    amplitude, free of the noise feed) linear theory within 3 errors;
     every replica of both codes doubles its coarse max phi, and the paired doubling-time difference is within
     3 standard errors of 0 (measured: 1.6 +- 2.9 for s_2 = 158, docs/clusters.md)."""
     from granhydro.compare_cluster import run_cluster_compare
@@ -316,8 +317,10 @@ def test_dsmc_cluster_mode_growth_against_linear_theory(tmp_path):
     assert abs(d.rate - th["shear_cell"]) < 3 * d.stderr, (d.rate, d.stderr, th)
     dh = res["fits"][("density", "dsmc")]  # the response: free of the noise feed (docs/clusters.md)
     assert abs(dh.rate - th["density"]) < 3 * dh.stderr, (dh.rate, dh.stderr, th)
-    hh = res["fits"][("density", "hydro")]  # the twins' heat response, linear within 5 % (measured -2.6 +- 3.0 %)
-    assert abs(hh.rate / th["density"] - 1) < 0.05, hh
+    # the twins' heat response: linear theory within 3 jackknife errors plus 3 % (the initial cell noise slows it by
+    # about 1 % at 1e5 particles, docs/clusters.md; measured -2.6 +- 3.0 %)
+    hh = res["fits"][("density", "hydro")]
+    assert abs(hh.rate - th["density"]) < 0.03 * th["density"] + 3 * hh.stderr, hh
     t_h, t_d = res["doubling"]["hydro"], res["doubling"]["dsmc"]
     assert t_h.count == t_d.count == 5
     p = res["paired"]["doubling"]

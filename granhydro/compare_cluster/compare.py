@@ -58,7 +58,7 @@ class ClusterCompareSettings:
     #: kinetic relaxation of a few collisions)
     heat_s_from: float = 10.0
     #: end of the heat-mode window: rms velocity of the lowest shear modes [v0_H]; the vortices start to mix the
-    #: density mode earlier than they saturate (the twins' heat response leaves linear theory by 2-4 % at u1 = 0.1)
+    #: density mode before they saturate (the twins' heat response is 3-14 % below linear theory by u1 = 0.1)
     heat_u_linear: float = 0.05
 
 

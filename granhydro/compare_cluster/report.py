@@ -10,8 +10,9 @@
   rate with the viscosity bias expected at the DSMC's collision-cell size);
 * ``compare_clusters_replicas.csv``: per replica its seed, both doubling times and the paired difference;
 * ``compare_clusters_series.csv``: per code, replica and sample time ``S1, H1, H1x, E_perp1, max_phi_coarse``;
-* ``compare_clusters.png``: ``E_perp1`` and ``H1`` (replica means, DSMC error bars) against
-  ``s`` with the linear-theory slopes, and ``max phi_coarse`` with the doubling level and times;
+* ``compare_clusters.png``: ``E_perp1``, the heat response ``H1x`` and (faint) the heat energy ``H1`` (replica
+  means, DSMC error bars) against ``s`` with the fits and the linear-theory slopes, and ``max phi_coarse`` with
+  the doubling level and times;
 * ``compare_T.png``, ``compare_fields.png``: as the other compare (granhydro.commands.compare),
   the fields of replica pair 0 at the last time both have.
 

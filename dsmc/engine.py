@@ -401,9 +401,8 @@ class SceneDSMC:
         self._K = kernels
         self._order_id = np.arange(N, dtype=np.int64)
         self._v_spare = np.empty_like(self.v)
-        dilute = bool(d) and self.scheme is not DSMCScheme.ENSKOG  # _step_ntc needs no cell-id scratch
-        self._cell_tmp = None if dilute else np.empty(N, dtype=np.int64)
-        self._cell_spare = None if dilute else np.empty(N, dtype=np.int64)
+        # the 0D stage's regrouping labels (the inhomogeneous steps store the particles in cell order: no cell ids)
+        self._cell_tmp = None if d else np.empty(N, dtype=np.int64)
         if d:
             self._lengths = np.array(g.lengths, dtype=float)
             self._set_grid(self.subcells)  # _shape, _inv_dx
@@ -411,111 +410,32 @@ class SceneDSMC:
 
     def _step_compiled(self, s1: float, t1: float, dt: float) -> RoundStats:
         K, g, N = self._K, self.coll_grid, self.N
-        d = g.dimension
-        if d and self.scheme is not DSMCScheme.ENSKOG:  # dilute: _step_ntc (streaming fused into the sort)
-            return self._step_ntc(s1, t1, dt)
-        wall_step = None  # a wall scene: the flight's counters, added once the step passes the phi check
-        if d:
-            count = np.empty(g.ncells, dtype=np.int64)
-            start = np.empty(g.ncells, dtype=np.int64)
-            xs, vs, dts = self.x, self.v, dt
-            if self.walls is not None:  # free flight with gravity and walls, then the sort alone
-                xs, vs, wall_step = self.walls.flight(self.x, self.v, dt, self.rng)
-                dts = 0.0
-            K.stream_and_sort_threaded(xs, vs, dts, self._lengths, self._inv_dx, self._shape, self._x_spare,
-                                       self._v_spare, self._cell_tmp, self._cell_spare, count, start)
-        else:
-            count = np.array([N], dtype=np.int64)
-            start = np.zeros(1, dtype=np.int64)
-        n_cell = count * self.w_coll
-        try:
-            n_bar, phi_bar = self._smoothed(n_cell, s1)
-        except DSMCError:
-            if wall_step is not None:  # the refused step's re-emissions undone: the generator as before it
-                self.walls.discard(wall_step, self.rng)
-            raise
-        if wall_step is not None:
-            self.walls.add(wall_step)
-        if d:  # commit the streamed, sorted particles (the previous arrays become the spares)
-            self._x_spare, self.x = self.x, self._x_spare
-            self._v_spare, self.v = self.v, self._v_spare
-            cell, self._cell_spare = self._cell_spare, self.index.cell
-        else:
-            cell = self.index.cell
-        self.index = CellIndex(cell, self._order_id, start, count)
+        if g.dimension:  # dilute: _step_ntc; enskog: _step_enskog (both: streaming fused into the sort)
+            return self._step_ntc(s1, t1, dt) if self.scheme is not DSMCScheme.ENSKOG else self._step_enskog(s1, t1, dt)
+        # the 0D scene: threaded groups, regrouped about once per collision per particle
+        count = np.array([N], dtype=np.int64)
+        n_bar, phi_bar = self._smoothed(count * self.w_coll, s1)
+        self.index = CellIndex(self.index.cell, self._order_id, np.zeros(1, dtype=np.int64), count)
         self.density.n_bar = n_bar
         chi_c = np.ascontiguousarray(self.closure.chi(phi_bar), dtype=float)
-        v = self.v
         enskog = self.scheme is DSMCScheme.ENSKOG
         rows = self._coll_rows
         rows[:] = 0.0
-        seed = K.seed_state(self.rng)
-        if not d:  # the 0D scene: threaded groups, regrouped about once per collision per particle
-            res = K.homogeneous_stage(seed, v, self._v_spare, self._cell_tmp, K.HOMOGENEOUS_GROUP,
-                                      self.step_count % max(1, math.ceil(1.0 / self.cfg.step)) == 0, chi_c[0],
-                                      self.w_partner, dt, self.alpha, rows, enskog)
-            omax_step = res[5]
-        elif not enskog:  # ntc within cells, threaded over chunks of cells
-            res = K.ntc_cells_stage(seed, v, start, count, chi_c, self.w_coll, dt, self.alpha)
-            omax_step = res[5]
-        elif N > self.ENSKOG_CELL_BOUND_ABOVE * g.ncells:  # enskog, crowded cells: the cell-maximum bound
-            vmax_c = np.empty(g.ncells)
-            K.cell_vmax(v, start, count, vmax_c)
-            og = self.out_grid
-            vmax_nb = K.neighbourhood_max(vmax_c, self.parent, og.shape, og.dx)[self.parent]
-            chi_nb = K.neighbourhood_max(chi_c, self.parent, og.shape, og.dx)[self.parent]
-            n_nb = K.neighbourhood_max(n_cell, self.parent, og.shape, og.dx)[self.parent]
-            bound = np.ascontiguousarray(chi_nb * n_nb * (vmax_c + vmax_nb))
-            args = (v, self.x, start, count, self._inv_dx, self._shape, chi_c, self.w_coll, bound,
-                    np.ascontiguousarray(chi_nb), vmax_c, dt, self.alpha, self.parent, rows, True)
-            if self.walls is not None:  # ghost cells beyond the walls: no partner across a wall
-                args = self.walls.enskog_args(*args)
-            res = K.enskog_stage_threaded(seed, *args, self.subcells)
-            omax_step = 4.0 * math.pi * float(np.max(bound)) * dt
-        else:  # enskog, contact-point partners; velocity-aware bounds per output-cell neighbourhood (in the stage)
-            og = self.out_grid
-            x, start_, count_, inv_dx, shape, chi_, parent = (self.x, start, count, self._inv_dx, self._shape, chi_c,
-                                                              self.parent)
-            if self.walls is not None:  # ghost cells beyond the walls: no partner across a wall
-                nil = np.zeros(g.ncells)
-                (_, x, start_, count_, inv_dx, shape, chi_, _, _, _, _, _, _, parent, _, _) = self.walls.enskog_args(
-                    v, x, start, count, inv_dx, shape, chi_c, self.w_coll, nil, nil, nil, dt, self.alpha, parent,
-                    rows, True)
-            res = K.enskog_stage(seed, v, x, start_, count_, inv_dx, shape, chi_, self.w_coll, dt, self.alpha, parent,
-                                 rows, True, og.shape, og.dx, self.subcells)
-            omax_step = res[5]
-        return self._account(res[:5], omax_step, rows if enskog else None, s1, t1, dt)
+        res = K.homogeneous_stage(K.seed_state(self.rng), self.v, self._v_spare, self._cell_tmp, K.HOMOGENEOUS_GROUP,
+                                  self.step_count % max(1, math.ceil(1.0 / self.cfg.step)) == 0, chi_c[0],
+                                  self.w_partner, dt, self.alpha, rows, enskog)
+        return self._account(res[:5], res[5], rows if enskog else None, s1, t1, dt)
 
-    def _account(self, res, omax: float, rows, s1: float, t1: float, dt: float) -> RoundStats:
-        """The bookkeeping after a compiled collision stage: counters, clocks, the step's transfer rows."""
-        cand, acc, viol, energy, vmax2 = res
-        st = RoundStats(candidates=int(cand), accepted=int(acc), energy_lost=float(energy), violations=int(viol),
-                        rounds=1, max_speed2=float(vmax2))
-        self.counters.add(st)
-        self.kept_fraction = acc / cand if cand else float("nan")
-        self.omega_max = max(self.omega_max, float(omax))
-        self.collisions += st.accepted
-        self.step_count += 1
-        self.s = s1
-        self.time = t1
-        self.last_collisions = None
-        self.last_coll_rows = rows
-        self.last_dt = dt
-        return st
+    def _stream_sorted(self, s1: float, dt: float):
+        """Streaming and the counting sort of the compiled inhomogeneous steps, and the densities with the phi check:
+        ``(start, count, n_bar, phi_bar)``, the streamed particles (``x``, ``v``) committed in cell order.
 
-    def _step_ntc(self, s1: float, t1: float, dt: float) -> RoundStats:
-        """The compiled dilute (NTC) step, in the engine's order (stream, sort, densities and the phi check,
-        collisions), in three passes over the particles instead of five (docs/dsmc.md "Performance"):
-
-        1. the cell counts of the streamed particles (:func:`dsmc.kernels.stream_counts`); the previous
-           step's collision pass counted them already (its ``StreamPlan``), unless walls, another grid or a
-           change of ``x``/``v`` between the steps (the sort then finds the counts wrong and they are redone);
-        2. the densities and the phi check (``DSMCError`` before any state changes), then streaming and the
-           stable counting sort in one scatter (:func:`dsmc.kernels.stream_sort_planned`) into the spares;
-        3. NTC cell by cell (:func:`dsmc.kernels.ntc_stage_next`), which also counts the cells of the next
-           step's streaming while each cell's particles are in the cache.
-
-        The particles are then stored in cell order (``index.order`` is the identity)."""
+        1. the cell counts of the streamed particles (:func:`dsmc.kernels.stream_counts`); the dilute step's
+           collision pass made them already (its ``StreamPlan``), unless walls, another grid or a change of
+           ``x``/``v`` between the steps (the sort then finds the counts wrong and they are redone);
+        2. the densities and the phi check (``DSMCError`` before any state changes: the wall counters and the
+           generator as before the step), then streaming and the stable counting sort in one scatter
+           (:func:`dsmc.kernels.stream_sort_planned`) into the spares, which become the particles."""
         K, g = self._K, self.coll_grid
         xs, vs, dts = self.x, self.v, dt
         wall_step = None  # a wall scene: the flight's counters, added once the step passes the phi check
@@ -549,6 +469,86 @@ class SceneDSMC:
         self._v_spare, self.v = self.v, self._v_spare
         self.index = SortedCellIndex(start, count, self._order_id)
         self.density.n_bar = n_bar
+        return start, count, n_bar, phi_bar
+
+    def _step_enskog(self, s1: float, t1: float, dt: float) -> RoundStats:
+        """The compiled Enskog step: :meth:`_stream_sorted` (stream and sort in one scatter, the phi check), then
+        the collision stage: :func:`dsmc.kernels.enskog_stage` (velocity-aware bounds; its per-step arrays in the
+        engine's :class:`dsmc.kernels.EnskogWork`), or above :attr:`ENSKOG_CELL_BOUND_ABOVE` particles per
+        collision cell :func:`dsmc.kernels.enskog_stage_threaded` (the cell-maximum bound).  Wall scenes: the
+        stage runs on the grid padded with ghost cells (``walls.enskog_args``)."""
+        K, g, N = self._K, self.coll_grid, self.N
+        start, count, n_bar, phi_bar = self._stream_sorted(s1, dt)
+        chi_c = np.ascontiguousarray(self.closure.chi(phi_bar), dtype=float)
+        v = self.v
+        rows = self._coll_rows
+        rows[:] = 0.0
+        seed = K.seed_state(self.rng)
+        og = self.out_grid
+        if N > self.ENSKOG_CELL_BOUND_ABOVE * g.ncells:  # crowded cells: the cell-maximum bound
+            n_cell = count * self.w_coll
+            vmax_c = np.empty(g.ncells)
+            K.cell_vmax(v, start, count, vmax_c)
+            vmax_nb = K.neighbourhood_max(vmax_c, self.parent, og.shape, og.dx)[self.parent]
+            chi_nb = K.neighbourhood_max(chi_c, self.parent, og.shape, og.dx)[self.parent]
+            n_nb = K.neighbourhood_max(n_cell, self.parent, og.shape, og.dx)[self.parent]
+            bound = np.ascontiguousarray(chi_nb * n_nb * (vmax_c + vmax_nb))
+            args = (v, self.x, start, count, self._inv_dx, self._shape, chi_c, self.w_coll, bound,
+                    np.ascontiguousarray(chi_nb), vmax_c, dt, self.alpha, self.parent, rows, True)
+            if self.walls is not None:  # ghost cells beyond the walls: no partner across a wall
+                args = self.walls.enskog_args(*args)
+            res = K.enskog_stage_threaded(seed, *args, self.subcells)
+            omax_step = 4.0 * math.pi * float(np.max(bound)) * dt
+        else:  # contact-point partners; velocity-aware bounds per output-cell neighbourhood (in the stage)
+            x, start_, count_, inv_dx, shape, chi_, parent = (self.x, start, count, self._inv_dx, self._shape, chi_c,
+                                                              self.parent)
+            if self.walls is not None:  # ghost cells beyond the walls: no partner across a wall
+                nil = np.zeros(g.ncells)
+                (_, x, start_, count_, inv_dx, shape, chi_, _, _, _, _, _, _, parent, _, _) = self.walls.enskog_args(
+                    v, x, start, count, inv_dx, shape, chi_c, self.w_coll, nil, nil, nil, dt, self.alpha, parent,
+                    rows, True)
+            work = getattr(self, "_enskog_work", None)
+            if work is None:
+                work = self._enskog_work = K.EnskogWork()
+            res = K.enskog_stage(seed, v, x, start_, count_, inv_dx, shape, chi_, self.w_coll, dt, self.alpha, parent,
+                                 rows, True, og.shape, og.dx, self.subcells, work)
+            omax_step = res[5]
+        return self._account(res[:5], omax_step, rows, s1, t1, dt)
+
+    def _account(self, res, omax: float, rows, s1: float, t1: float, dt: float) -> RoundStats:
+        """The bookkeeping after a compiled collision stage: counters, clocks, the step's transfer rows."""
+        cand, acc, viol, energy, vmax2 = res
+        st = RoundStats(candidates=int(cand), accepted=int(acc), energy_lost=float(energy), violations=int(viol),
+                        rounds=1, max_speed2=float(vmax2))
+        self.counters.add(st)
+        self.kept_fraction = acc / cand if cand else float("nan")
+        self.omega_max = max(self.omega_max, float(omax))
+        self.collisions += st.accepted
+        self.step_count += 1
+        self.s = s1
+        self.time = t1
+        self.last_collisions = None
+        self.last_coll_rows = rows
+        self.last_dt = dt
+        return st
+
+    def _step_ntc(self, s1: float, t1: float, dt: float) -> RoundStats:
+        """The compiled dilute (NTC) step, in the engine's order (stream, sort, densities and the phi check,
+        collisions), in three passes over the particles instead of five (docs/dsmc.md "Performance"):
+
+        1. the cell counts of the streamed particles (:func:`dsmc.kernels.stream_counts`); the previous
+           step's collision pass counted them already (its ``StreamPlan``), unless walls, another grid or a
+           change of ``x``/``v`` between the steps (the sort then finds the counts wrong and they are redone);
+        2. the densities and the phi check (``DSMCError`` before any state changes), then streaming and the
+           stable counting sort in one scatter (:func:`dsmc.kernels.stream_sort_planned`) into the spares;
+        3. NTC cell by cell (:func:`dsmc.kernels.ntc_stage_next`), which also counts the cells of the next
+           step's streaming while each cell's particles are in the cache.
+
+        The particles are then stored in cell order (``index.order`` is the identity)."""
+        K = self._K
+        grid = (self._lengths, self._inv_dx, self._shape)
+        start, count, n_bar, phi_bar = self._stream_sorted(s1, dt)
+        plan = self._plan
         chi_c = np.ascontiguousarray(self.closure.chi(phi_bar), dtype=float)
         # the next step's dt, as step() will compute it (walls: their flight comes first, nothing to plan)
         dt_next = None if self.walls is not None else float(self.hcs.physical_time((self.step_count + 2) * self.ds)) - t1

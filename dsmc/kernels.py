@@ -72,7 +72,7 @@ from numba import njit, prange
 __all__ = ["stream_and_sort", "cell_vmax", "neighbourhood_max", "ntc_stage", "seed_state", "warm_up",
            "homogeneous_stage", "ntc_cells_stage", "stream_and_sort_threaded", "enskog_stage_threaded",
            "unit_states", "THREAD_MIN_PARTICLES", "set_threads", "HOMOGENEOUS_GROUP", "enskog_stage",
-           "StreamPlan", "stream_counts", "stream_sort_planned", "ntc_stage_next"]
+           "StreamPlan", "stream_counts", "stream_sort_planned", "ntc_stage_next", "EnskogWork"]
 
 #: particles per group of the homogeneous scene's threaded stage (3 x 8 x 32768 B = 768 KiB: in L2)
 HOMOGENEOUS_GROUP = 32768
@@ -1224,37 +1224,72 @@ def enskog_stage_threaded(base, v, x, start, count, inv_dx, shape, chi_cell, w_c
 
 
 @njit(cache=True, nogil=True, parallel=True)
-def _enskog_cell_sums(v, start, count, sp, P, Q):
-    """Per particle its speed ``sp``; per collision cell the speed sum ``P`` and ``Q[k]`` (see the block comment)."""
+def _enskog_cell_sums(v, start, count, chi_cell, parent, sp, P, Q, part):
+    """One pass over the sorted particles: per particle its speed ``sp``; per collision cell the speed sum ``P``
+    and ``Q[k]`` (see the block comment); per output cell, in ``part[ch]`` for the cell chunk ``ch`` (one per
+    thread, reduced by :func:`_reduce_max`), the largest ``Q[k]`` (rows 0-2), count (3), chi (4) and speed (5)
+    of its collision cells."""
     v0 = v[0]
     v1 = v[1]
     v2 = v[2]
-    for c in prange(count.shape[0]):
-        s = start[c]
-        Ps = 0.0
-        a0 = 0.0
-        b0 = 0.0
-        a1 = 0.0
-        b1 = 0.0
-        a2 = 0.0
-        b2 = 0.0
-        for p in range(s, s + count[c]):
-            x0 = v0[p]
-            x1 = v1[p]
-            x2 = v2[p]
-            e = math.sqrt(x0 * x0 + x1 * x1 + x2 * x2)
-            sp[p] = e
-            Ps += e
-            a0 += max(x0, 0.0)
-            b0 += max(-x0, 0.0)
-            a1 += max(x1, 0.0)
-            b1 += max(-x1, 0.0)
-            a2 += max(x2, 0.0)
-            b2 += max(-x2, 0.0)
-        P[c] = Ps
-        Q[0, c] = max(a0, b0)
-        Q[1, c] = max(a1, b1)
-        Q[2, c] = max(a2, b2)
+    nch = part.shape[0]
+    nc = count.shape[0]
+    for ch in prange(nch):
+        pm = part[ch]
+        pm[:, :] = 0.0
+        for c in range(ch * nc // nch, (ch + 1) * nc // nch):
+            s = start[c]
+            n = count[c]
+            Ps = 0.0
+            vm = 0.0
+            a0 = 0.0
+            b0 = 0.0
+            a1 = 0.0
+            b1 = 0.0
+            a2 = 0.0
+            b2 = 0.0
+            for p in range(s, s + n):
+                x0 = v0[p]
+                x1 = v1[p]
+                x2 = v2[p]
+                e = math.sqrt(x0 * x0 + x1 * x1 + x2 * x2)
+                sp[p] = e
+                Ps += e
+                vm = max(vm, e)
+                a0 += max(x0, 0.0)
+                b0 += max(-x0, 0.0)
+                a1 += max(x1, 0.0)
+                b1 += max(-x1, 0.0)
+                a2 += max(x2, 0.0)
+                b2 += max(-x2, 0.0)
+            P[c] = Ps
+            q0 = max(a0, b0)
+            q1 = max(a1, b1)
+            q2 = max(a2, b2)
+            Q[0, c] = q0
+            Q[1, c] = q1
+            Q[2, c] = q2
+            if n == 0:
+                continue
+            o = parent[c]
+            pm[0, o] = max(pm[0, o], q0)
+            pm[1, o] = max(pm[1, o], q1)
+            pm[2, o] = max(pm[2, o], q2)
+            pm[3, o] = max(pm[3, o], float(n))
+            pm[4, o] = max(pm[4, o], chi_cell[c])
+            pm[5, o] = max(pm[5, o], vm)
+
+
+@njit(cache=True, nogil=True)
+def _reduce_max(part, out):
+    """``out = part.max(axis=0)`` (the per-chunk maxima of :func:`_enskog_cell_sums`)."""
+    out[:, :] = part[0]
+    for ch in range(1, part.shape[0]):
+        pc = part[ch]
+        for k in range(out.shape[0]):
+            for o in range(out.shape[1]):
+                if pc[k, o] > out[k, o]:
+                    out[k, o] = pc[k, o]
 
 
 @njit(inline="always")
@@ -1277,35 +1312,39 @@ def _axis_span(r, n):
 
 
 @njit(cache=True, nogil=True)
-def _out_neighbourhood(src, dst, oshape, Ro, use_min):
+def _out_neighbourhood(src, dst, oshape, Ro, use_min, tmp):
     """``dst[:, o]`` = max (``use_min``: min) of ``src[:, o']`` over the output cells ``o'`` within ``Ro[a]`` cells
-    of ``o`` along each axis (periodic); ``src``/``dst`` of shape ``(m, n_out)``."""
+    of ``o`` along each axis (periodic); ``src``/``dst``/``tmp`` (scratch) of shape ``(m, n_out)``, ``m <= tmp``'s.
+    Separable: the extreme along x, then along y, then along z (the same values as over the box at once)."""
     d = oshape.shape[0]
-    nx = oshape[0]
-    ny = oshape[1] if d > 1 else 1
-    nz = oshape[2] if d > 2 else 1
-    lx, hx = _axis_span(Ro[0], nx)
-    ly, hy = _axis_span(Ro[1] if d > 1 else 0, ny)
-    lz, hz = _axis_span(Ro[2] if d > 2 else 0, nz)
     m = src.shape[0]
-    for o in range(nx * ny * nz):
-        ix = o % nx
-        iy = (o // nx) % ny
-        iz = o // (nx * ny)
+    cur = src
+    for a in range(d):
+        na = oshape[a]
+        inner = 1  # cells of the faster axes
+        for b in range(a):
+            inner *= oshape[b]
+        outer = src.shape[1] // (inner * na)
+        lo, hi = _axis_span(Ro[a], na)
+        out = dst if (d - 1 - a) % 2 == 0 else tmp  # the last pass writes dst
         for k in range(m):
-            dst[k, o] = src[k, o]
-        for dz in range(lz, hz + 1):
-            z = (iz + dz) % nz if lz else dz
-            for dy in range(ly, hy + 1):
-                y = (iy + dy) % ny if ly else dy
-                for dx in range(lx, hx + 1):
-                    o2 = (z * ny + y) * nx + ((ix + dx) % nx if lx else dx)
-                    for k in range(m):
-                        if use_min:
-                            if src[k, o2] < dst[k, o]:
-                                dst[k, o] = src[k, o2]
-                        elif src[k, o2] > dst[k, o]:
-                            dst[k, o] = src[k, o2]
+            sk = cur[k]
+            ok = out[k]
+            for u in range(outer):
+                for i in range(na):
+                    for r in range(inner):
+                        o = (u * na + i) * inner + r
+                        best = sk[o]
+                        for dd in range(lo, hi + 1):
+                            j = _wrap_index(i + dd, na) if lo else dd
+                            val = sk[(u * na + j) * inner + r]
+                            if use_min:
+                                if val < best:
+                                    best = val
+                            elif val > best:
+                                best = val
+                        ok[o] = best
+        cur = out
 
 
 @njit(inline="always")
@@ -1374,10 +1413,15 @@ def _refresh_cell(v0, v1, v2, sp, start, count, cc, P, Qc, Qe, M, parent, oshape
 def _enskog_local_cells(rs, v, x, start, count, inv_dx, shape, chi_cell, w_coll, chib, nb, M, Qe, Qc, P, sp, parent,
                         oshape, Ro, dt, alpha, coll_sums, record, c0, c1, out, reverse=False):
     """The Enskog candidates of collision cells ``c0 .. c1 - 1`` with the bounds of the block comment above.
-    Adds (candidates, accepted, violations, energy) to ``out[0:4]``, raises ``out[4]`` (max speed^2) and
-    ``out[5]`` (``omega_max``: twice the largest per-particle candidate rate times ``dt``, the paper's
-    ``omega`` at the bound, as ``4 pi B dt`` of :func:`enskog_stage_threaded`).  ``reverse``: the cells in
-    descending order (see :func:`enskog_stage`)."""
+    Adds (candidates, accepted, violations, energy) to ``out[0:4]`` and raises ``out[4]`` (max speed^2).
+    ``reverse``: the cells in descending order (see :func:`enskog_stage`).
+
+    The candidate times: one Poisson process per cell over ``[0, dt]`` at the cell's current bound rate
+    ``lam``, drawn from one unit exponential ``E`` carried along the sweep (the walk costs a few loads and a
+    multiply per cell, not a logarithm): a cell whose remaining integrated rate ``lam (dt - t)`` is below
+    ``E`` has no further candidate and passes ``E - lam (dt - t)`` on, which is again a unit exponential,
+    independent of what came before (memoryless); otherwise the candidate comes at ``t + E / lam`` and a fresh
+    ``E`` is drawn.  The same process as a fresh exponential per cell."""
     d = x.shape[0]
     h = 0.5 * (1.0 + alpha)
     e_coef = 0.25 * (1.0 - alpha * alpha)
@@ -1387,10 +1431,10 @@ def _enskog_local_cells(rs, v, x, start, count, inv_dx, shape, chi_cell, w_coll,
     viol = 0
     energy = 0.0
     vmax2 = out[4]
-    omax = out[5]
     v0 = v[0]
     v1 = v[1]
     v2 = v[2]
+    E = -math.log(1.0 - _uniform(rs))  # the unit exponential carried along the sweep
     for ci in range(c0, c1):
         c = c0 + c1 - 1 - ci if reverse else ci
         Nc = count[c]
@@ -1403,7 +1447,6 @@ def _enskog_local_cells(rs, v, x, start, count, inv_dx, shape, chi_cell, w_coll,
         kw = two_pi * w_coll * chb
         qn = 0.25 * nbc
         t = 0.0
-        first = True
         while True:
             m0 = M[0, o]
             m1 = M[1, o]
@@ -1411,19 +1454,15 @@ def _enskog_local_cells(rs, v, x, start, count, inv_dx, shape, chi_cell, w_coll,
             ms = m0 + m1 + m2
             A = 0.5 * Nc * ms
             tot = A + qn * P[c]
-            if not tot > 0.0:
+            lam = kw * tot
+            if not lam > 0.0:
                 break
-            if first:  # omega_max: twice the largest per-particle candidate rate of the cell, times dt
-                first = False
-                vm = 0.0
-                for p in range(s0, s0 + Nc):
-                    vm = max(vm, sp[p])
-                om = 2.0 * kw * (0.5 * ms + qn * vm) * dt
-                if om > omax:
-                    omax = om
-            t -= math.log(1.0 - _uniform(rs)) / (kw * tot)
-            if t > dt:
+            budget = lam * (dt - t)
+            if not E < budget:  # no further candidate in this cell: the rest of E carries on
+                E -= budget
                 break
+            t += E / lam
+            E = -math.log(1.0 - _uniform(rs))
             cand += 1
             u = _uniform(rs) * tot
             if u < A:  # partner term: i uniform, then k ~ M_k and a random sign from the same uniform
@@ -1542,7 +1581,6 @@ def _enskog_local_cells(rs, v, x, start, count, inv_dx, shape, chi_cell, w_coll,
     out[2] += viol
     out[3] += energy
     out[4] = vmax2
-    out[5] = omax
 
 
 @njit(cache=True, nogil=True, parallel=True)
@@ -1564,25 +1602,47 @@ def _enskog_local_strips(states, v, x, start, count, inv_dx, shape, chi_cell, w_
 
 
 @njit(cache=True, nogil=True)
-def _out_cell_max(Q, count, chi_cell, parent, out):
-    """``out[0:3, o]``: the largest ``Q[k]`` of the collision cells of output cell ``o``; ``out[3]`` the largest
-    count, ``out[4]`` the largest chi."""
-    for o in range(out.shape[1]):
-        for k in range(5):
-            out[k, o] = 0.0
-    for c in range(count.shape[0]):
-        o = parent[c]
-        for k in range(3):
-            if Q[k, c] > out[k, o]:
-                out[k, o] = Q[k, c]
-        if count[c] > out[3, o]:
-            out[3, o] = count[c]
-        if chi_cell[c] > out[4, o]:
-            out[4, o] = chi_cell[c]
+def _out_omega_max(nbh, own, w_coll, dt):
+    """``omega_max`` of :func:`enskog_stage` at the start of the step: twice the largest per-particle candidate rate
+    times ``dt`` (the paper's ``omega`` at the bound, as ``4 pi B dt`` of :func:`enskog_stage_threaded``), over the
+    output cells that hold particles (``own``: their own maxima, row 3 count, row 5 speed)."""
+    two_pi = 2.0 * math.pi
+    om = 0.0
+    for o in range(nbh.shape[1]):
+        if own[3, o] > 0.0:
+            r = 2.0 * two_pi * w_coll * nbh[4, o] * (0.5 * (nbh[0, o] + nbh[1, o] + nbh[2, o]) + 0.25 * nbh[3, o] * own[5, o])
+            if r * dt > om:
+                om = r * dt
+    return om
+
+
+class EnskogWork:
+    """The per-step arrays of :func:`enskog_stage` (speeds, cell sums, output-cell bounds), kept between calls by
+    the caller (the engine holds one): reallocated only when the particle, cell or thread counts change."""
+
+    def __init__(self):
+        self.key = None
+
+    def arrays(self, N: int, nc: int, n_out: int, nch: int):
+        key = (int(N), int(nc), int(n_out), int(nch))
+        if key != self.key:
+            self.key = key
+            self.sp = np.empty(N)
+            self.P = np.empty(nc)
+            self.Q = np.empty((3, nc))
+            self.part = np.empty((nch, 6, n_out))
+            self.own = np.empty((6, n_out))
+            self.nbh = np.empty((6, n_out))
+            self.tmp = np.empty((6, n_out))
+            self.M = np.empty((3, n_out))
+            self.Qe = np.empty((3, n_out))
+            self.chib = np.empty(n_out)
+            self.nb = np.empty(n_out)
+        return self
 
 
 def enskog_stage(base, v, x, start, count, inv_dx, shape, chi_cell, w_coll, dt, alpha, parent, coll_sums, record,
-                 out_shape, out_dx, subcells=1):
+                 out_shape, out_dx, subcells=1, work=None):
     """The Enskog collision stage with velocity-aware bounds (the block comment above :func:`_enskog_cell_sums`):
     the law of :func:`enskog_stage_threaded` (contact-point partner uniform in its collision cell, ``chi`` at the
     midpoint cell, ``j == i`` refused) with ~4x fewer candidates per collision and the partner cell summed exactly.
@@ -1608,28 +1668,25 @@ def enskog_stage(base, v, x, start, count, inv_dx, shape, chi_cell, w_coll, dt, 
     oshape = np.array(out_shape, dtype=np.int64)
     n_out = int(np.prod(oshape))
     Ro = np.array([int(math.ceil(1.0 / float(h) - 1e-12)) for h in out_dx], dtype=np.int64)
-    sp = np.empty(N)
-    P = np.empty(nc)
-    Q = np.empty((3, nc))
-    omax5 = np.empty((5, n_out))
-    nbh = np.empty((5, n_out))
     rows = int(shape[d - 1])
     nstrips = _strip_count(rows, (4 * int(Ro[d - 1]) + 2) * int(subcells) + 1)
     stats = np.zeros((nstrips, 6))
     reverse = _sweep_reversed(base)
-    with _Threads(N):
-        _enskog_cell_sums(v, start, count, sp, P, Q)
-        _out_cell_max(Q, count, chi_cell, parent, omax5)
-        _out_neighbourhood(omax5, nbh, oshape, Ro, False)
-        M = np.ascontiguousarray(nbh[:3])
-        Qe = np.empty((3, n_out))
-        _out_neighbourhood(M, Qe, oshape, Ro, True)  # raise M only above its smallest value around
+    with _Threads(N) as threads:
+        w = (EnskogWork() if work is None else work).arrays(N, nc, n_out, max(1, min(int(threads), nc)))
+        _enskog_cell_sums(v, start, count, chi_cell, parent, w.sp, w.P, w.Q, w.part)
+        _reduce_max(w.part, w.own)
+        _out_neighbourhood(w.own, w.nbh, oshape, Ro, False, w.tmp)
+        w.M[:] = w.nbh[:3]
+        w.chib[:] = w.nbh[4]
+        w.nb[:] = w.nbh[3]
+        _out_neighbourhood(w.M, w.Qe, oshape, Ro, True, w.tmp)  # raise M only above its smallest value around
+        omax = _out_omega_max(w.nbh, w.own, float(w_coll), float(dt))
         _enskog_local_strips(unit_states(base, nstrips), v, x, start, count, inv_dx, shape, chi_cell, float(w_coll),
-                             np.ascontiguousarray(nbh[4]), np.ascontiguousarray(nbh[3]), M, Qe, Q, P, sp, parent, oshape,
-                             Ro, float(dt), float(alpha), coll_sums, bool(record), nstrips, stats, reverse)
+                             w.chib, w.nb, w.M, w.Qe, w.Q, w.P, w.sp, parent, oshape, Ro, float(dt), float(alpha),
+                             coll_sums, bool(record), nstrips, stats, reverse)
     tot = stats.sum(axis=0)
-    return (int(tot[0]), int(tot[1]), int(tot[2]), float(tot[3]), float(stats[:, 4].max()), float(stats[:, 5].max()))
-
+    return (int(tot[0]), int(tot[1]), int(tot[2]), float(tot[3]), float(stats[:, 4].max()), omax)
 
 
 def set_threads(n: int | None = None) -> int:

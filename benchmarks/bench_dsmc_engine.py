@@ -168,6 +168,96 @@ def dilute_stages(N: int, step: float, budget_s: float) -> dict:
     return out
 
 
+#: the compiled functions of an Enskog step that ``cluster_profile`` times, by phase (those the code has; the
+#: pre-fusion names too, so that the profile also runs on an older tree through PYTHONPATH)
+CLUSTER_PHASES = {
+    "stream+sort": ("stream_counts", "stream_sort_planned", "stream_and_sort_threaded"),
+    "bounds": ("_enskog_cell_sums", "_reduce_max", "_out_cell_max", "_out_neighbourhood", "_out_omega_max"),
+    "sweep": ("_enskog_local_strips",),
+}
+
+
+def cluster_profile(N: int, step: float, budget_s: float) -> dict:
+    """1 thread, cluster_2d (Enskog): CPU ms per step in each phase of a step, on the engine's own steps.
+
+    ``stream+sort``, ``bounds`` (cell sums, output-cell maxima, neighbourhood extremes) and ``sweep`` (the compiled
+    cell sweep: candidates, acceptance, collisions) are the compiled functions of those names, timed around each
+    call; ``smoothed``: ``SceneDSMC._smoothed`` (n_bar, phi, the phi check); ``chi``: the closure's chi of the cells;
+    ``cells``: ``_follow_density`` (automatic cells, every 10 steps); ``rest``: the step's total less these (Python,
+    seeding, the stage wrapper, allocations).  ``walk``: the sweep of the same stage on the same particles with a
+    vanishing step (no candidates: the cost of visiting the cells), measured after the steps, so ``sweep - walk``
+    is what candidates and collisions cost."""
+    from dsmc import kernels as K
+
+    K.set_threads(1)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        sim = SceneDSMC(scene("cluster_2d", N, "numba", step), 0)
+    sim.step()
+    spent = {}
+    saved = {}
+
+    def timed(label, f):
+        def g(*a, **k):
+            t = time.process_time()
+            r = f(*a, **k)
+            spent[label] = spent.get(label, 0.0) + time.process_time() - t
+            return r
+        return g
+
+    for label, names in CLUSTER_PHASES.items():
+        for n in names:
+            if hasattr(K, n):
+                saved[n] = getattr(K, n)
+                setattr(K, n, timed(label, saved[n]))
+    closure = sim.closure
+
+    class _TimedChi:
+        def __getattr__(self, name):
+            return getattr(closure, name)
+
+        chi = staticmethod(timed("chi", closure.chi))
+
+    sim.closure = _TimedChi()
+    sim._smoothed = timed("smoothed", sim._smoothed)
+    sim._follow_density = timed("cells", sim._follow_density)
+    steps, total, c0, k0 = 0, 0.0, sim.collisions, sim.counters.candidates
+    try:
+        while total < budget_s or steps < 2:
+            t = time.process_time()
+            sim.step()
+            total += time.process_time() - t
+            steps += 1
+        coll = sim.collisions - c0
+        cand = sim.counters.candidates - k0
+        before = dict(spent)
+        # the walk: the same stage on the same particles with a vanishing step (the bounds and wrapper excluded)
+        st, og = sim.index, sim.out_grid
+        from granhydro.closures import phi_from_n
+
+        chi = np.ascontiguousarray(closure.chi(phi_from_n(sim.density.n_bar)))
+        rng = np.random.default_rng(0)
+        reps = 3
+        for _ in range(reps):
+            K.enskog_stage(K.seed_state(rng), sim.v.copy(), sim.x, st.start, st.count, sim._inv_dx, sim._shape, chi,
+                           sim.w_coll, 1e-12, sim.alpha, sim.parent, np.zeros((9, og.ncells)), True, og.shape, og.dx,
+                           sim.subcells)
+        walk = (spent.get("sweep", 0.0) - before.get("sweep", 0.0)) / reps
+        spent = before
+    finally:
+        for n, f in saved.items():
+            setattr(K, n, f)
+        K.set_threads(None)
+    out = {k: 1e3 * v / steps for k, v in spent.items()}
+    out["total"] = 1e3 * total / steps
+    out["rest"] = out["total"] - sum(v for k, v in out.items() if k != "total")
+    out["walk"] = 1e3 * walk
+    out["coll_per_step"] = coll / steps
+    out["cand_per_coll"] = cand / max(coll, 1)
+    out["coll_s"] = coll / total
+    return out
+
+
 def main() -> None:
     warnings.simplefilter("ignore")  # the automatic cells' CellSizeWarning of the small boxes, once per step
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
@@ -178,7 +268,8 @@ def main() -> None:
     ap.add_argument("--numpy-max", type=float, default=1e6, help="largest N the numpy baseline runs at")
     ap.add_argument("--budget", type=float, default=2.0, help="seconds per measurement (CPU for 1 thread, wall for 2)")
     ap.add_argument("--no-stages", dest="stages", action="store_false",
-                    help="skip the dilute_2d stage timing and the two-stage comparison")
+                    help="skip the dilute_2d stage timing and the two-stage comparison, and the cluster_2d step profile")
+    ap.add_argument("--profile-only", action="store_true", help="only the per-phase profiles (no rate rows)")
     args = ap.parse_args()
     sizes = [int(float(s)) for s in (args.sizes or ("1e4,1e5" if args.quick else "1e4,1e5,1e6,4e6")).split(",")]
     import numba
@@ -191,7 +282,7 @@ def main() -> None:
     print("# 1T: numba, 1 thread, per CPU second (and wall); 2T: numba, 2 threads, wall; numpy: per CPU second")
     print(f"{'scene':12s} {'N':>8s} {'sub':>3s} | {'1T coll/s':>10s} {'1T wall':>9s} {'p-steps/s':>10s} {'B/part':>7s} "
           f"{'cand/coll':>9s} {'viol':>4s} | {'2T wall':>9s} {'2T/1T':>6s} | {'numpy':>9s} {'B/part':>7s} | {'1T/numpy':>8s}")
-    for kind in args.kinds.split(","):
+    for kind in args.kinds.split(",") if not args.profile_only else ():
         for N in sizes:
             one = measure(kind, N, "numba", args.step, args.budget, 1)
             duo = measure(kind, N, "numba", args.step, args.budget, 2) if two else None
@@ -211,6 +302,18 @@ def main() -> None:
             r = dilute_stages(N, args.step, args.budget)
             print(f"{N:8.0e} | {r['stream_counts']:7.2f} {r['stream_sort_planned']:7.2f} {r['ntc_stage_next']:8.2f} "
                   f"{r['rest']:6.2f} | {r['fused']:9.3g} {r['two_stage']:9.3g} {r['fused'] / r['two_stage']:6.2f}", flush=True)
+    if args.stages and "cluster_2d" in args.kinds.split(","):
+        print("# cluster_2d (Enskog), 1 thread, CPU ms per step: stream + sort | bounds (cell sums, output-cell maxima,"
+              " neighbourhood extremes) | sweep (candidates, acceptance, collisions; of it the walk: the same sweep with"
+              " no candidates) | smoothed n_bar + phi check | chi | automatic cells | rest (Python, wrapper); total")
+        print(f"{'N':>8s} | {'sort':>6s} {'bounds':>6s} {'sweep':>6s} {'(walk)':>6s} {'smooth':>6s} {'chi':>5s} "
+              f"{'cells':>5s} {'rest':>5s} | {'total':>6s} {'coll/step':>9s} {'cand/coll':>9s} {'coll/s':>9s}")
+        for N in sizes:
+            r = cluster_profile(N, args.step, args.budget)
+            print(f"{N:8.0e} | {r.get('stream+sort', 0):6.1f} {r.get('bounds', 0):6.1f} {r.get('sweep', 0):6.1f} "
+                  f"{r['walk']:6.1f} {r.get('smoothed', 0):6.1f} {r.get('chi', 0):5.1f} {r.get('cells', 0):5.1f} "
+                  f"{r['rest']:5.1f} | {r['total']:6.1f} {r['coll_per_step']:9.0f} {r['cand_per_coll']:9.1f} "
+                  f"{r['coll_s']:9.3g}", flush=True)
     load = os.getloadavg() if hasattr(os, "getloadavg") else (float("nan"),) * 3
     print(f"# load average {load[0]:.1f} {load[1]:.1f} {load[2]:.1f} at the end")
 

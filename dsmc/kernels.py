@@ -1225,15 +1225,19 @@ def enskog_stage_threaded(base, v, x, start, count, inv_dx, shape, chi_cell, w_c
 
 @njit(cache=True, nogil=True, parallel=True)
 def _enskog_cell_sums(v, start, count, chi_cell, parent, sp, P, Q, part):
-    """One pass over the sorted particles: per particle its speed ``sp``; per collision cell the speed sum ``P``
-    and ``Q[k]`` (see the block comment); per output cell, in ``part[ch]`` for the cell chunk ``ch`` (one per
-    thread, reduced by :func:`_reduce_max`), the largest ``Q[k]`` (rows 0-2), count (3), chi (4) and speed (5)
-    of its collision cells."""
+    """Per particle its speed ``sp`` (a flat pass: vectorised); then per collision cell the speed sum ``P`` and
+    ``Q[c, k]`` (see the block comment; ``Q[c, 3]`` the count, beside them in memory); per output cell, in
+    ``part[ch]`` for the cell chunk ``ch`` (one per thread, reduced by :func:`_reduce_max`), the largest ``Q[k]``
+    (rows 0-2), count (3), chi (4) and speed (5) of its collision cells."""
     v0 = v[0]
     v1 = v[1]
     v2 = v[2]
     nch = part.shape[0]
     nc = count.shape[0]
+    N = sp.shape[0]
+    for ch in prange(nch):
+        for p in range(ch * N // nch, (ch + 1) * N // nch):
+            sp[p] = math.sqrt(v0[p] * v0[p] + v1[p] * v1[p] + v2[p] * v2[p])
     for ch in prange(nch):
         pm = part[ch]
         pm[:, :] = 0.0
@@ -1252,8 +1256,7 @@ def _enskog_cell_sums(v, start, count, chi_cell, parent, sp, P, Q, part):
                 x0 = v0[p]
                 x1 = v1[p]
                 x2 = v2[p]
-                e = math.sqrt(x0 * x0 + x1 * x1 + x2 * x2)
-                sp[p] = e
+                e = sp[p]
                 Ps += e
                 vm = max(vm, e)
                 a0 += max(x0, 0.0)
@@ -1266,9 +1269,10 @@ def _enskog_cell_sums(v, start, count, chi_cell, parent, sp, P, Q, part):
             q0 = max(a0, b0)
             q1 = max(a1, b1)
             q2 = max(a2, b2)
-            Q[0, c] = q0
-            Q[1, c] = q1
-            Q[2, c] = q2
+            Q[c, 0] = q0
+            Q[c, 1] = q1
+            Q[c, 2] = q2
+            Q[c, 3] = n
             if n == 0:
                 continue
             o = parent[c]
@@ -1374,9 +1378,9 @@ def _refresh_cell(v0, v1, v2, sp, start, count, cc, P, Qc, Qe, M, parent, oshape
     q0 = max(a0, b0)
     q1 = max(a1, b1)
     q2 = max(a2, b2)
-    Qc[0, cc] = q0
-    Qc[1, cc] = q1
-    Qc[2, cc] = q2
+    Qc[cc, 0] = q0
+    Qc[cc, 1] = q1
+    Qc[cc, 2] = q2
     if q0 <= Qe[0, o] and q1 <= Qe[1, o] and q2 <= Qe[2, o]:
         return
     q0 = max(q0, Qe[0, o])
@@ -1525,10 +1529,11 @@ def _enskog_local_cells(rs, v, x, start, count, inv_dx, shape, chi_cell, w_coll,
                 cp += shape[0] * _cell1(x[1, i] - w1, inv_dx[1], shape[1])
                 if d > 2:
                     cp += shape[0] * shape[1] * _cell1(x[2, i] - w2, inv_dx[2], shape[2])
-            ncp = count[cp]
-            # the partner cell's own sums (current): a tighter bound, tested before its particles are read
-            if not ua < chb * (abs(w0) * Qc[0, cp] + abs(w1) * Qc[1, cp] + abs(w2) * Qc[2, cp] + ncp * max(-viw, 0.0)):
+            # the partner cell's own sums (current; one cache line): a tighter bound, tested before its particles
+            qp = Qc[cp]
+            if not ua < chb * (abs(w0) * qp[0] + abs(w1) * qp[1] + abs(w2) * qp[2] + qp[3] * max(-viw, 0.0)):
                 continue
+            ncp = count[cp]
             sc = start[cp]
             sraw = 0.0
             for p in range(sc, sc + ncp):
@@ -1629,7 +1634,7 @@ class EnskogWork:
             self.key = key
             self.sp = np.empty(N)
             self.P = np.empty(nc)
-            self.Q = np.empty((3, nc))
+            self.Q = np.empty((nc, 4))  # per collision cell: Q_0, Q_1, Q_2 and the count (one cache line)
             self.part = np.empty((nch, 6, n_out))
             self.own = np.empty((6, n_out))
             self.nbh = np.empty((6, n_out))

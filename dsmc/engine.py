@@ -479,6 +479,9 @@ class SceneDSMC:
         stage runs on the grid padded with ghost cells (``walls.enskog_args``)."""
         K, g, N = self._K, self.coll_grid, self.N
         start, count, n_bar, phi_bar = self._stream_sorted(s1, dt)
+        # the collision pass makes no counts for the next step: the plan's (of the arrays just sorted) could match a
+        # later step's (the wall flight's reused buffers, dt = 0) and cost a refused sort; the next step counts anew
+        self._plan.clear()
         chi_c = np.ascontiguousarray(self.closure.chi(phi_bar), dtype=float)
         v = self.v
         rows = self._coll_rows

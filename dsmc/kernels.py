@@ -1273,14 +1273,14 @@ def _enskog_cell_sums(v, start, count, chi_cell, parent, sp, P, Q, part):
             Q[c, 1] = q1
             Q[c, 2] = q2
             Q[c, 3] = n
+            o = parent[c]
+            pm[4, o] = max(pm[4, o], chi_cell[c])  # every cell's chi, empty or not: a midpoint may lie in any
             if n == 0:
                 continue
-            o = parent[c]
             pm[0, o] = max(pm[0, o], q0)
             pm[1, o] = max(pm[1, o], q1)
             pm[2, o] = max(pm[2, o], q2)
             pm[3, o] = max(pm[3, o], float(n))
-            pm[4, o] = max(pm[4, o], chi_cell[c])
             pm[5, o] = max(pm[5, o], vm)
 
 

@@ -246,3 +246,104 @@ def test_engine_takes_the_cell_maximum_bound_for_crowded_cells(monkeypatch, cell
     sim._K = K
     sim.step()
     assert called == [stage], (called, sim.N / sim.coll_grid.ncells)
+
+
+def test_output_neighbourhood_extremes_are_those_of_the_box(K):
+    """The separable neighbourhood max/min of the stage's bounds (x, then y, then z) equals the extreme over the
+    periodic box of output cells within ``Ro`` at once (a reference from shifted copies), in 1D-3D, for
+    neighbourhoods narrower and wider than the grid."""
+    rng = np.random.default_rng(4)
+    for oshape, Ro in [((16,), (1,)), ((16,), (9,)), ((8, 5), (1, 2)), ((4, 3, 6), (1, 3, 2)), ((2, 2), (1, 1))]:
+        n = int(np.prod(oshape))
+        src = rng.random((6, n))
+        box = src.reshape((6,) + oshape[::-1])  # flat ids x fastest: the last numpy axis is x
+        for use_min in (False, True):
+            dst, tmp = np.empty_like(src), np.empty_like(src)
+            K._out_neighbourhood(src, dst, np.array(oshape, dtype=np.int64), np.array(Ro, dtype=np.int64), use_min, tmp)
+            ref = box
+            for a, (na, r) in enumerate(zip(oshape, Ro)):
+                offs = range(na) if 2 * r + 1 >= na else range(-r, r + 1)
+                shifted = np.stack([np.roll(ref, -k, axis=box.ndim - 1 - a) for k in offs])
+                ref = shifted.min(axis=0) if use_min else shifted.max(axis=0)
+            assert np.array_equal(dst, ref.reshape(6, n)), (oshape, Ro, use_min)
+
+
+def test_reused_work_arrays_carry_nothing_between_calls(K, conf):
+    """The engine keeps one ``EnskogWork`` for the stage's per-step arrays: a step with reused arrays (after a call on
+    other particles and another grid) is bit for bit the step with fresh ones; ``omega_max`` is the paper's omega at
+    the bound at the start of the step, computed here from the cell sums in numpy.  Here the empty cells have the
+    largest chi (chi is taken at the contact midpoint's cell, which may hold no particle: the bound's chi is the
+    largest of every cell around, empty or not)."""
+    c = dict(conf, chi=conf["chi"] + 2.0 * (conf["count"] == 0))
+    work = K.EnskogWork()
+    other = _equilibrium_1d(K, 11)
+    K.enskog_stage(K.seed_state(np.random.default_rng(1)), other["v"].copy(), other["x"], other["start"], other["count"],
+                   other["inv_dx"], other["shape"], other["chi"], other["w_coll"], 0.1, 0.9, other["parent"],
+                   np.zeros((9, 6)), True, other["oshape"], other["odx"], other["sub"], work)
+    out = []
+    for w in (work, None, work):  # the last call leaves its bounds in work
+        v = c["v"].copy()
+        cs = np.zeros((9, OUT * OUT))
+        r = K.enskog_stage(K.seed_state(np.random.default_rng(5)), v, c["x"], c["start"], c["count"], c["inv_dx"],
+                           c["shape"], c["chi"], c["w_coll"], 0.3, 0.9, c["parent"], cs, True, (OUT, OUT),
+                           (L / OUT, L / OUT), SUB, w)
+        out.append((r, v, cs))
+    for r, v, cs in out[1:]:
+        assert r == out[0][0] and np.array_equal(v, out[0][1]) and np.array_equal(cs, out[0][2])
+    # omega_max = max over output cells holding particles of 2 * 2 pi w_coll chib (sum_k M_k / 2 + nb vmax_o / 4) dt
+    vv, start, count, parent = c["v"], c["start"], c["count"], c["parent"]
+    cell = np.repeat(np.arange(count.size), count)
+    Q = [np.maximum(*(np.bincount(cell, np.maximum(s * vv[k], 0.0), minlength=count.size) for s in (1, -1)))
+         for k in range(3)]
+    sp = np.sqrt((vv * vv).sum(axis=0))
+    own = lambda a: np.maximum.reduceat(a[np.argsort(parent, kind="stable")], np.arange(0, count.size, SUB * SUB))  # noqa: E731
+    oshape, odx = (OUT, OUT), (L / OUT, L / OUT)
+    ids = np.arange(OUT * OUT)
+    nbh = lambda a: K.neighbourhood_max(a, ids, oshape, odx)  # noqa: E731
+    # the bounds at the start of the step (the work arrays keep them: only their copy M is raised during the step)
+    for k in range(3):
+        assert np.array_equal(work.nbh[k], nbh(own(Q[k])))
+    assert np.array_equal(work.nbh[3], nbh(own(count.astype(float))))
+    assert np.array_equal(work.nbh[4], nbh(own(c["chi"])))  # over every cell, the empty ones too
+    M = sum(nbh(own(Q[k])) for k in range(3))
+    vmax_o = np.zeros(OUT * OUT)
+    np.maximum.at(vmax_o, parent[cell], sp)
+    om = 2 * 2 * math.pi * c["w_coll"] * nbh(own(c["chi"])) * (0.5 * M + 0.25 * nbh(own(count.astype(float))) * vmax_o) * 0.3
+    held = np.bincount(parent, count, minlength=OUT * OUT) > 0
+    np.testing.assert_allclose(out[0][0][5], om[held].max(), rtol=1e-12)
+
+
+def test_engine_step_sorts_the_streamed_particles_by_cell(monkeypatch):
+    """The engine's Enskog step streams inside the counting sort (``stream_counts`` + ``stream_sort_planned``):
+    the stage gets exactly the streamed particles in the stable counting-sort order of the reference
+    ``stream_and_sort`` (positions, velocities, starts and counts, bit for bit)."""
+    import sys
+    from pathlib import Path
+
+    sys.path.insert(0, str(Path(__file__).parent))
+    from dsmc_cases import dsmc_scene, uniform_case
+
+    from dsmc import kernels as K
+    from dsmc.engine import SceneDSMC
+
+    sim = SceneDSMC(dsmc_scene(uniform_case(0.9, 0.1, 16.0, 8, dim=2), "particles = 8000\nsubcells = 3\nseed = 3\n"
+                                                                           "scheme = \"enskog\"\n"))
+    seen = []
+    stage = K.enskog_stage
+    monkeypatch.setattr(K, "enskog_stage", lambda *a: seen.append((a[1].copy(), a[2].copy(), a[3].copy(),
+                                                                   a[4].copy())) or stage(*a))
+    sim._K = K
+    for _ in range(12):
+        x0, v0 = sim.x.copy(), sim.v.copy()
+        sim.step()
+        g = sim.coll_grid
+        xs, vs = np.empty_like(x0), np.empty_like(v0)
+        cell = np.empty(sim.N, np.int64)
+        count, start = np.empty(g.ncells, np.int64), np.empty(g.ncells, np.int64)
+        K.stream_and_sort(x0, v0, sim.last_dt, sim._lengths, sim._inv_dx, sim._shape, xs, vs, np.empty(sim.N, np.int64),
+                          cell, count, start)
+        v_in, x_in, start_in, count_in = seen[-1]
+        assert np.array_equal(x_in, xs) and np.array_equal(v_in, vs) and np.array_equal(sim.x, xs)
+        assert np.array_equal(start_in, start) and np.array_equal(count_in, count)
+        assert np.array_equal(sim.index.cell, cell)
+    assert len(seen) == 12

@@ -34,8 +34,9 @@ _TIMED = {"stage": 0.0}
 
 
 def _previous_stage(base, v, x, start, count, inv_dx, shape, chi_c, w_coll, dt, alpha, parent, rows, record, out_shape,
-                    out_dx, subcells=1):
-    """The engine's Enskog hunk before enskog_stage: bounds (chi)_nb (n)_nb (vmax_c + (vmax)_nb), then the old stage."""
+                    out_dx, subcells=1, work=None):
+    """The engine's Enskog hunk before enskog_stage: bounds (chi)_nb (n)_nb (vmax_c + (vmax)_nb), then the old stage
+    (``work``, enskog_stage's reused arrays, unused)."""
     vmax_c = np.empty(count.size)
     K.cell_vmax(v, start, count, vmax_c)
     vmax_nb = K.neighbourhood_max(vmax_c, parent, out_shape, out_dx)[parent]

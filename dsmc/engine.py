@@ -30,7 +30,8 @@ Two implementations of the step (``[dsmc] kernel``, same physics, statistically 
 ``tests/test_dsmc_engine.py``):
 
 * ``numba`` (default when importable, :mod:`dsmc.kernels`): streaming and a counting sort by
-  collision cell in one pass (particles stay sorted by cell); smoothed densities ``n_bar``
+  collision cell in one scatter (particles stored in cell order, :meth:`SceneDSMC._stream_sorted`);
+  smoothed densities ``n_bar``
   (:class:`dsmc.spatial.CellDensity`) and the phi check; per-cell majorants (ntc: the cell's
   speed maximum; enskog: velocity-aware bounds over the output cells within ``sigma``,
   :func:`dsmc.kernels.enskog_stage`); candidates drawn, thinned, accepted and collided cell by

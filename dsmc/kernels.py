@@ -53,9 +53,12 @@ as the single-stream references of the tests; the numpy path, dsmc.collisions, i
   at least ``2 ceil(sigma/dx) + subcells + 1`` rows high, two colours run one after the other.
 * :func:`enskog_stage` (what the engine calls): the same law with velocity-aware bounds over the output
   cells within sigma and the partner cell summed exactly (~10 candidates per collision instead of ~40 at
-  2.4 particles per cell; block comment above it); strips ``(4 ceil(sigma/dx_out) + 2) subcells + 1`` rows.
+  2.4 particles per cell; block comment above it); strips ``(4 ceil(sigma/dx_out) + 2) subcells + 1`` rows;
+  its per-step arrays in an :class:`EnskogWork` the caller keeps.  The engine's Enskog step streams and sorts
+  with :func:`stream_counts` and :func:`stream_sort_planned` as the dilute step does (its collision pass
+  makes no counts for the next step: they are counted at the start of each step).
 * :func:`stream_and_sort_threaded`: the counting sort over particle chunks, bitwise the serial one (the
-  Enskog and wall steps).
+  reference of the tests; the engine's steps use :func:`stream_sort_planned`, bitwise the same sort).
 
 Below ``THREAD_MIN_PARTICLES`` particles they run on one thread.  Results do not depend on the number
 of threads (each unit of work has its own random state, :func:`unit_states`); benchmarks in
@@ -1530,8 +1533,8 @@ def _enskog_local_cells(rs, v, x, start, count, inv_dx, shape, chi_cell, w_coll,
                 if d > 2:
                     cp += shape[0] * shape[1] * _cell1(x[2, i] - w2, inv_dx[2], shape[2])
             # the partner cell's own sums (current; one cache line): a tighter bound, tested before its particles
-            qp = Qc[cp]
-            if not ua < chb * (abs(w0) * qp[0] + abs(w1) * qp[1] + abs(w2) * qp[2] + qp[3] * max(-viw, 0.0)):
+            if not ua < chb * (abs(w0) * Qc[cp, 0] + abs(w1) * Qc[cp, 1] + abs(w2) * Qc[cp, 2]
+                               + Qc[cp, 3] * max(-viw, 0.0)):
                 continue
             ncp = count[cp]
             sc = start[cp]
@@ -1707,8 +1710,8 @@ def warm_up(scene_stages: bool = True) -> None:
     """Compile (or load from the cache) the kernels for the types the engines pass.
 
     ``scene_stages=False``: only the stage of the 0D scene (``dsmc hcs``), :func:`homogeneous_stage`.  The
-    references (``ntc_stage``, ``stream_and_sort``, ``ntc_cells_stage``) are not used by the engine: the tests
-    compile them.  Both Enskog stages are: ``enskog_stage_threaded`` for crowded collision cells
+    references (``ntc_stage``, ``stream_and_sort``, ``stream_and_sort_threaded``, ``ntc_cells_stage``) are not used
+    by the engine: the tests compile them.  Both Enskog stages are: ``enskog_stage_threaded`` for crowded collision cells
     (``SceneDSMC.ENSKOG_CELL_BOUND_ABOVE``).
     """
     rng = np.random.default_rng(0)
@@ -1725,9 +1728,10 @@ def warm_up(scene_stages: bool = True) -> None:
         inv_dx = shape / lengths
         nc = 2 ** d
         x_out, v_out = np.empty_like(x), np.empty_like(v)
-        cell_tmp, cell_out = np.empty(N, np.int64), np.empty(N, np.int64)
-        count, start = np.empty(nc, np.int64), np.empty(nc, np.int64)
-        stream_and_sort_threaded(x, v, 0.1, lengths, inv_dx, shape, x_out, v_out, cell_tmp, cell_out, count, start)
+        start = np.empty(nc, np.int64)
+        plan = StreamPlan()
+        count = stream_counts(plan, x, v, 0.1, lengths, inv_dx, shape)  # the sort of every inhomogeneous step
+        stream_sort_planned(plan, x, v, 0.1, lengths, inv_dx, shape, x_out, v_out, count, start)
         vm = np.empty(nc)
         cell_vmax(v_out, start, count, vm)
         parent = np.zeros(nc, np.int64)

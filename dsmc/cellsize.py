@@ -95,22 +95,25 @@ def _floor(scene: Scene) -> int:
     return max(1, int((scene.dsmc.particles / (DSMC_MIN_PER_CELL * ncells)) ** (1.0 / d)))
 
 
-def subcells_for_density(scene: Scene, n: float) -> int:
+def subcells_for_density(scene: Scene, n: float, dx_out: float | None = None) -> int:
     """The fewest collision cells per output cell per axis that keep ``dx <= l/4`` at density ``n``
-    (``l = v0 / nu`` there: shorter in denser regions), uncapped."""
+    (``l = v0 / nu`` there: shorter in denser regions), uncapped.  ``dx_out``: the scene's largest output-cell
+    side (sigma) when the caller has it (computing it solves for the scene's box: about 20 ms)."""
     l_n = mean_free_path_l(float(n), scene.material.closure_obj)
-    return max(1, math.ceil(_dx_out(scene) / (TARGET_CELL_OVER_L * l_n) - 1e-9))
+    dx = _dx_out(scene) if dx_out is None else float(dx_out)
+    return max(1, math.ceil(dx / (TARGET_CELL_OVER_L * l_n) - 1e-9))
 
 
-def local_subcells(scene: Scene, n_max: float, current: int) -> tuple[int, int]:
+def local_subcells(scene: Scene, n_max: float, current: int, dx_out: float | None = None) -> tuple[int, int]:
     """The automatic subdivision for a largest smoothed output-cell density ``n_max`` now:
     ``(subcells, wanted)``, ``subcells = min(wanted, particle floor, 64)``.
 
     ``wanted`` keeps the cells ``<= l/4`` at ``n_max`` (so everywhere: ``l`` only grows where the
     density is lower).  Coarsening has hysteresis: a finer ``current`` is kept until it is finer than
-    needed at ``1.2 n_max`` (the noise of ``n_max`` must not flip the grid back and forth)."""
-    want = subcells_for_density(scene, n_max)
-    if want < current and subcells_for_density(scene, 1.2 * n_max) >= current:
+    needed at ``1.2 n_max`` (the noise of ``n_max`` must not flip the grid back and forth).  ``dx_out``: as
+    :func:`subcells_for_density` (the engine passes its output grid's)."""
+    want = subcells_for_density(scene, n_max, dx_out)
+    if want < current and subcells_for_density(scene, 1.2 * n_max, dx_out) >= current:
         want = current
     return min(want, _floor(scene), 64), want
 

@@ -197,7 +197,7 @@ class SceneDSMC:
 
         if not self.adaptive or self.step_count % REGRID_EVERY:
             return
-        sub, want = local_subcells(self.scene, float(self.out_density().max()), self.subcells)
+        sub, want = local_subcells(self.scene, float(self.out_density().max()), self.subcells, max(self.out_grid.dx))
         if want > sub and not self._cap_warned:
             self._cap_warned = True
             import warnings

@@ -22,8 +22,14 @@ counts, the fused stream + sort, the collision pass with the next step's counts,
 rate of the two-stage compiled step it replaced (``stream_and_sort_threaded`` then ``ntc_cells_stage``,
 bitwise the same particles: tests/test_dsmc_kernels.py) on the same particles in the same run.
 
+For ``cluster_2d`` it also prints, per N, where a 1-thread Enskog step goes (CPU ms per step in the stream + sort,
+the bound passes, the compiled cell sweep and, of it, the walk over the cells, the smoothed densities, chi, the
+automatic cells and the rest: :func:`cluster_profile`).  Run with ``PYTHONPATH=<an older tree>`` it profiles that
+tree's engine (the phase functions it has), for a before/after in one session.
+
     python benchmarks/bench_dsmc_engine.py [--quick] [--step 0.1] [--sizes 1e4,1e5,1e6,4e6] [--numpy-max 1e6]
     python benchmarks/bench_dsmc_engine.py --kinds dilute_2d --sizes 1e4,1e5,1e6,4e6   # the dilute rows only
+    python benchmarks/bench_dsmc_engine.py --kinds cluster_2d --sizes 1e6   # the issue-16 Enskog row and its profile
 """
 from __future__ import annotations
 

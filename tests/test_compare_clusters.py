@@ -37,7 +37,9 @@ scaled_time = 50.0
 snapshot_interval = 2.0
 diagnostics_every = 5
 [dsmc]
-particles = 3000
+# 6000: at 3000 the noise-fed shear mode reached u1 = 0.1 near s = 30-38, just after the fit window opens
+# (1/lambda_perp = 29.4), so the window held 2-5 samples by the luck of the random streams
+particles = 6000
 replicas = 3
 """
 
@@ -160,7 +162,7 @@ def test_cluster_compare_end_to_end(tmp_path, monkeypatch, capsys):
         assert k in cols
     assert float(meta["alpha"]) == 0.9 and float(meta["phi"]) == 0.1 and meta["closure"] == "carnahan_starling"
     assert meta["transport"] == "enskog" and "sigma" in meta["units"] and int(meta["replicas"]) == 3
-    assert int(meta["particles"]) == 3000 and "initial particles" in meta["initial_noise"]
+    assert int(meta["particles"]) == 6000 and "initial particles" in meta["initial_noise"]
     _, dmeta = read_csv(out / "dsmc" / "diagnostics.csv")  # the collision cells the DSMC replicas used
     drows, _ = read_csv(out / "dsmc" / "replica_000" / "diagnostics.csv")
     assert dmeta["subcells"] == "auto" and dmeta["subcells_used"].split()[0] in meta["collision_cells"]

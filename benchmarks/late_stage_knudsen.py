@@ -23,7 +23,11 @@ from granhydro.solver.simulation import Simulation
 
 
 def main(argv):
-    wall, cap = 600.0, 0.0
+    wall, cap, limiter = 600.0, 0.0, "auto"
+    if "--limiter" in argv:  # numpy: the reference PositivityLimiter; auto: the model's (compiled with the numba kernel)
+        i = argv.index("--limiter")
+        limiter = argv[i + 1]
+        argv = argv[:i] + argv[i + 2:]
     for flag in ("--wall", "--cap"):
         if flag in argv:
             i = argv.index(flag)
@@ -35,14 +39,19 @@ def main(argv):
     case = Path(ck).parent.parent / "case.toml"
     sc = load_scene(str(case), ["stop.max_phi=1", f"numerics.knudsen_cap={cap}", *over])
     sim = Simulation.from_state(sc, arrays)
+    if limiter == "numpy" and sim.limiter is not None:
+        from granhydro.solver.positivity import PositivityLimiter
+
+        sim.limiter = PositivityLimiter(sim.model, sim.n_mean)
     phi_stop = min(sim.closure.phi_max, sim.model.transport.phi_max)
     nu = sim.nu_ref
     lim_obj = sim.limiter
-    s0, t0 = sim.scaled_time, time.perf_counter()
-    print(f"# {ck}: {sc.domain.dimension}D {sim.box.shape}, s = {s0:.2f}, knudsen_cap = {cap}, stop at max phi {phi_stop}, "
+    sim.model.rhs(sim.Q)  # compile / load the kernels before the clocks start
+    s0, t0, c0 = sim.scaled_time, time.perf_counter(), time.process_time()
+    print(f"# {ck}: {sc.domain.dimension}D {sim.box.shape}, s = {s0:.2f}, knudsen_cap = {cap}, limiter {type(lim_obj).__name__}, stop at max phi {phi_stop}, "
           f"wall cap {wall} s, overrides {over}", flush=True)
-    print("| steps | s | max phi | dt* | cfl* | diffusion* | collision* | binding | troubled | splits | floors | wall (s) | s per wall min |")
-    print("|---|---|---|---|---|---|---|---|---|---|---|---|---|")
+    print("| steps | s | max phi | dt* | cfl* | diffusion* | collision* | binding | troubled | splits | floors | wall (s) | CPU (s) | s per wall min |")
+    print("|---|---|---|---|---|---|---|---|---|---|---|---|---|---|")
     steps, tb, reason = 0, t0, "wall cap"
 
     def row(lim, dt):
@@ -50,10 +59,10 @@ def main(argv):
         w = time.perf_counter() - t0
         print(f"| {steps} | {sim.scaled_time:.3f} | {sim.max_phi():.4f} | {dt * nu:.3e} | {lim['cfl'] * nu:.3e} | "
               f"{lim['diffusion'] * nu:.3e} | {lim['collision'] * nu:.3e} | {min(lim, key=lim.get)} | {lc[0]} | {lc[1]} | "
-              f"{lc[2]} | {w:.0f} | {60.0 * (sim.scaled_time - s0) / max(w, 1e-9):.3f} |", flush=True)
+              f"{lc[2]} | {w:.0f} | {time.process_time() - c0:.0f} | {60.0 * (sim.scaled_time - s0) / max(w, 1e-9):.3f} |", flush=True)
 
     lim, dt = sim.step_limits(), 0.0
-    while time.perf_counter() - t0 < wall:
+    while time.process_time() - c0 < wall:  # the cap is CPU time (one thread: NUMBA_NUM_THREADS=1), fair on a loaded machine
         first = sim.model.rhs(sim.Q)
         lim = sim.step_limits(cached=sim.model.last_check)
         dt = min(lim.values())  # as Simulation.take_step
@@ -66,13 +75,14 @@ def main(argv):
         if sim.max_phi() >= phi_stop:
             reason = f"max phi {sim.max_phi():.4f} >= {phi_stop} (closure limit)"
             break
-        if time.perf_counter() - tb > min(60.0, wall / 10):
+        if time.perf_counter() - tb > min(60.0, wall / 10) or steps == 1:
             row(lim, dt)
             tb = time.perf_counter()
     row(lim, dt)
-    w = time.perf_counter() - t0
-    print(f"# stopped: {reason}; s {s0:.2f} -> {sim.scaled_time:.3f}, {steps} steps, {w:.0f} s wall, "
-          f"{60.0 * (sim.scaled_time - s0) / w:.3f} s per wall minute", flush=True)
+    w, cpu = time.perf_counter() - t0, time.process_time() - c0
+    print(f"# stopped: {reason}; s {s0:.2f} -> {sim.scaled_time:.3f}, {steps} steps, {w:.0f} s wall, {cpu:.0f} s CPU, "
+          f"{60.0 * (sim.scaled_time - s0) / w:.3f} s per wall minute, {60.0 * (sim.scaled_time - s0) / cpu:.3f} s per CPU minute",
+          flush=True)
 
 
 if __name__ == "__main__":

@@ -184,3 +184,105 @@ class PositivityLimiter:
         out = Qs.copy()
         out[-1] = E
         return out
+
+
+class CompiledPositivityLimiter(PositivityLimiter):
+    """:class:`PositivityLimiter` with its passes compiled (``solver/_positivity_nb.py``): the same states to
+    round-off (tests/test_positivity_compiled.py), at a cost proportional to the troubled region.
+
+    The numpy reference evaluates the fallback flux on the whole grid (the coefficients of every cell, then
+    masks) for each widening; here the cell fields of the stage input are gathered on the cells the
+    blended faces touch (the widened mask) and evaluated there with the model's own coefficient functions,
+    the fallback is summed on those faces only, and the stage is recomputed on those cells only
+    (:meth:`stage`).  Used with the compiled right-hand side (``numerics.kernel = "numba"``, the default
+    where numba is installed): measured on the 3D cluster scene's late stage, the numpy limiter took
+    75-85 % of the wall time (docs/accuracy.md, "The late stage").
+    """
+
+    def __init__(self, model, n_mean: float):
+        super().__init__(model, n_mean)
+        from . import _positivity_nb
+
+        self._nb = _positivity_nb
+        box = model.box
+        N, d = box.ncells, box.dimension
+        self._plus = np.ascontiguousarray(np.array(box.plus, dtype=np.int64).reshape(d, N))
+        self._minus = np.ascontiguousarray(np.array(box.minus, dtype=np.int64).reshape(d, N))
+        self._dx = np.array(box.dx, dtype=float)
+        self._axis_comp = np.array([model.comps.index(a) if a in model.comps else -1 for a in range(d)], dtype=np.int64)
+        self._nc = len(model.comps)
+        self._loc = np.zeros(N, dtype=np.int64)  # cell -> its index in the gathered cells (read only there)
+
+    def troubled(self, Q) -> np.ndarray:
+        bad = np.empty(Q.shape[1], dtype=np.uint8)
+        self._nb.troubled(np.ascontiguousarray(Q, dtype=float), self._nc, self.n_floor, EPS, bad)
+        return bad.view(bool)
+
+    def _widen(self, mask):
+        out = np.empty(mask.shape[0], dtype=np.uint8)
+        self._nb.widen(np.ascontiguousarray(mask).view(np.uint8), self._plus, self._minus, out)
+        return out.view(bool)
+
+    def _sparse_correction(self, Q, cells):
+        """``(sub, fix)``: the cells the fallback flux on the faces of ``cells`` touches, and its ``-div`` there."""
+        model = self.model
+        sub = np.flatnonzero(self._widen(cells))
+        self._loc[sub] = np.arange(sub.size)
+        n, U, T = model.primitives(Q[:, sub])
+        tr = model.coefficients(n, T)  # the coefficients Model.rhs uses (Knudsen-capped if on), at the gathered cells
+        c = model.sound_speed(n, T, tr)
+        mu = tr.mu if tr.mu is not None else np.zeros_like(n)
+        fix = np.empty((Q.shape[0], sub.size))
+        self._nb.correction(Q, np.ascontiguousarray(cells).view(np.uint8), sub, self._loc, self._plus, self._dx, self._axis_comp,
+                            np.ascontiguousarray(n), np.ascontiguousarray(T), np.ascontiguousarray(U).reshape(self._nc, -1),
+                            np.ascontiguousarray(c), np.ascontiguousarray(tr.lam, dtype=float) * np.ones_like(n),
+                            np.ascontiguousarray(mu, dtype=float) * np.ones_like(n), bool(model.cooling), bool(self.limit_heat_flux), fix)
+        return sub, fix
+
+    def correction(self, Q, cells) -> np.ndarray:
+        Q = np.ascontiguousarray(Q, dtype=float)
+        sub, fix = self._sparse_correction(Q, cells)
+        dQ = np.zeros_like(Q)
+        dQ[:, sub] = fix
+        return dQ
+
+    def stage(self, combine, Q0, Q, dQ, a, b, dt, Qs):
+        """As :meth:`PositivityLimiter.stage`, with the limited stage recomputed on the blended cells only
+        (``combine`` is the SSP stage ``a Q0 + b (Q + dt dQ)``, so every other cell keeps its value in ``Qs``)."""
+        quick = getattr(self.model, "untroubled", None)
+        if quick is not None and quick(Qs, self.n_floor, EPS):
+            return Qs, True
+        bad = self.troubled(Qs)
+        if not bad.any():
+            return Qs, True
+        self.limited_cells += int(bad.sum())
+        Q0, Q, dQ = (np.ascontiguousarray(x, dtype=float) for x in (Q0, Q, dQ))
+        base = np.ascontiguousarray(Qs, dtype=float)
+        out = np.empty_like(base)
+        cells = bad
+        for _ in range(MAX_WIDEN):
+            sub, fix = self._sparse_correction(Q, cells)
+            self._nb.patch(base, Q0, Q, dQ, fix, sub, float(a), float(b), float(dt), out)
+            bad = self.troubled(out)
+            if not bad.any():
+                return out, True
+            cells = self._widen(cells | bad)
+        return out, False
+
+    def energy_floor(self, Q, Qs):
+        Qs = np.ascontiguousarray(Qs, dtype=float)
+        bad = self.troubled(Qs)
+        if not bad.any():
+            return Qs
+        out = np.empty_like(Qs)
+        got = self._nb.energy_floor(np.ascontiguousarray(Q, dtype=float), Qs, bad.view(np.uint8), self._plus, self._minus,
+                                    self.n_floor, FLOOR_T, out)
+        if not got:
+            return Qs
+        self.floored_cells += int(got)
+        return out
+
+
+def limiter_for(model, n_mean: float, compiled: bool) -> PositivityLimiter:
+    """The run's limiter: the compiled one (``compiled``: with the compiled right-hand side), else the numpy reference."""
+    return (CompiledPositivityLimiter if compiled else PositivityLimiter)(model, n_mean)

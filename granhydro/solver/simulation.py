@@ -133,9 +133,9 @@ class Simulation:
         self._l_sigma = None
         self.limiter = None
         if scene.numerics.positivity and self.stages and self.box.dimension:
-            from .positivity import PositivityLimiter
+            from .positivity import limiter_for  # compiled with the compiled right-hand side (solver/_positivity_nb.py)
 
-            self.limiter = PositivityLimiter(self.model, self.n_mean)
+            self.limiter = limiter_for(self.model, self.n_mean, compiled=self.kernel == "numba")
         self.sts = None
         if scene.numerics.diffusion.value == "sts":  # super-time-stepped diffusion (granhydro.solver.sts)
             from .sts import SuperTimeStepper, check_scene

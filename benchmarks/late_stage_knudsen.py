@@ -23,7 +23,11 @@ from granhydro.solver.simulation import Simulation
 
 
 def main(argv):
-    wall, cap, limiter = 600.0, 0.0, "auto"
+    wall, cap, limiter, save = 600.0, 0.0, "auto", None
+    if "--save" in argv:  # write the state reached (Simulation.state_arrays, np.savez) to this path, e.g. for late_stage_void.py
+        i = argv.index("--save")
+        save = argv[i + 1]
+        argv = argv[:i] + argv[i + 2:]
     if "--limiter" in argv:  # numpy: the reference PositivityLimiter; auto: the model's (compiled with the numba kernel)
         i = argv.index("--limiter")
         limiter = argv[i + 1]
@@ -80,6 +84,10 @@ def main(argv):
             tb = time.perf_counter()
     row(lim, dt)
     w, cpu = time.perf_counter() - t0, time.process_time() - c0
+    if save:
+        import numpy as np
+
+        np.savez(save, **sim.state_arrays())
     print(f"# stopped: {reason}; s {s0:.2f} -> {sim.scaled_time:.3f}, {steps} steps, {w:.0f} s wall, {cpu:.0f} s CPU, "
           f"{60.0 * (sim.scaled_time - s0) / w:.3f} s per wall minute, {60.0 * (sim.scaled_time - s0) / cpu:.3f} s per CPU minute",
           flush=True)

@@ -6,8 +6,13 @@ the closure's limit (the case's ``material.phi_max``, or the closure default), a
 ``--wall`` seconds, and prints per block: s, max phi, the step dt* and the CFL / diffusion / collision
 limits (scaled), the limiter's troubled cells and splits, and at the end s per wall minute.
 
-Run:  FIPY_SOLVERS=scipy nice -n 10 python benchmarks/late_stage_knudsen.py CHECKPOINT.npz [--wall S]
-      [--cap C] [key=value ...]
+Run:  FIPY_SOLVERS=scipy NUMBA_NUM_THREADS=1 nice -n 10 python benchmarks/late_stage_knudsen.py CHECKPOINT.npz [--wall S]
+      [--cap C] [--limiter numpy] [--save STATE.npz] [key=value ...]
+(``--wall``: a cap on the CPU time of the process; ``--limiter numpy``: the numpy reference positivity
+limiter instead of the compiled one the numba kernel picks; ``--save``: the final state, for
+late_stage_void.py.)  The table of docs/accuracy.md ("The late stage, compiled limiter"): the checkpoint of
+``granhydro run cluster_3d.toml stop.max_phi=1 stop.scaled_time=198 --out DIR`` with ``--cap 0`` and
+``--cap 2``, each with and without ``--limiter numpy``, ``--wall 900``.
 Run the cap and the explicit baseline (--cap 0) in the same session, same thread count: compare
 their s per wall minute (a same-run ratio; absolute rates on a loaded machine mean little).
 """

@@ -39,6 +39,12 @@ to ~1e-15, far inside the required 1e-4).  What it does not do: a cell whose ``p
 closure's range, or an instability of the Navier-Stokes operator at every k (alpha <= 0.2), is
 physics outside the model: the run stops with the state error as before.
 
+Two implementations of the same algorithm: :class:`PositivityLimiter` (numpy, the readable reference
+below) and :class:`CompiledPositivityLimiter` (``solver/_positivity_nb.py``, used with the compiled
+right-hand side): the same states to round-off and the same counters (tests/test_positivity_compiled.py),
+at a cost proportional to the troubled region instead of the grid (the 3D cluster scene's late stage:
+4x less CPU time to the closure's limit, docs/accuracy.md).
+
 Counters: :attr:`PositivityLimiter.limited_cells` (troubled cells found, summed over stages),
 :attr:`PositivityLimiter.splits` (half-step splits) and :attr:`PositivityLimiter.floored_cells`
 (energy floors); the diagnostics CSV carries them.

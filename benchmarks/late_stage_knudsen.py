@@ -7,7 +7,7 @@ the closure's limit (the case's ``material.phi_max``, or the closure default), a
 limits (scaled), the limiter's troubled cells and splits, and at the end s per wall minute.
 
 Run:  FIPY_SOLVERS=scipy NUMBA_NUM_THREADS=1 nice -n 10 python benchmarks/late_stage_knudsen.py CHECKPOINT.npz [--wall S]
-      [--cap C] [--limiter numpy] [--save STATE.npz] [key=value ...]
+      [--cap C] [--limiter numpy] [--save STATE.npz] [--until S] [key=value ...]
 (``--wall``: a cap on the CPU time of the process; ``--limiter numpy``: the numpy reference positivity
 limiter instead of the compiled one the numba kernel picks; ``--save``: the final state, for
 late_stage_void.py.)  The table of docs/accuracy.md ("The late stage, compiled limiter"): the checkpoint of
@@ -28,7 +28,11 @@ from granhydro.solver.simulation import Simulation
 
 
 def main(argv):
-    wall, cap, limiter, save = 600.0, 0.0, "auto", None
+    wall, cap, limiter, save, until = 600.0, 0.0, "auto", None, float("inf")
+    if "--until" in argv:  # stop at this scaled time
+        i = argv.index("--until")
+        until = float(argv[i + 1])
+        argv = argv[:i] + argv[i + 2:]
     if "--save" in argv:  # write the state reached (Simulation.state_arrays, np.savez) to this path, e.g. for late_stage_void.py
         i = argv.index("--save")
         save = argv[i + 1]
@@ -81,6 +85,9 @@ def main(argv):
             reason = f"{type(exc).__name__}: {exc}"
             break
         steps += 1
+        if sim.scaled_time >= until:
+            reason = f"s >= {until}"
+            break
         if sim.max_phi() >= phi_stop:
             reason = f"max phi {sim.max_phi():.4f} >= {phi_stop} (closure limit)"
             break

@@ -62,15 +62,18 @@ def troubled(Q, nc, n_floor, eps, bad):
 
 @njit(cache=True)
 def widen(mask, plus, minus, out):
-    """``out = mask | mask[plus[a]] | mask[minus[a]]`` over the axes; the count of ``out``."""
+    """``out = mask | mask[plus[a]] | mask[minus[a]]`` over the axes (the face neighbours of the set cells
+    marked from those cells: the work beyond one copy is proportional to the set); the count of ``out``."""
     d, N = plus.shape
+    out[:] = mask
+    for i in range(N):
+        if mask[i]:
+            for a in range(d):
+                out[plus[a, i]] = 1
+                out[minus[a, i]] = 1
     count = 0
     for i in range(N):
-        o = mask[i]
-        for a in range(d):
-            o = o | mask[plus[a, i]] | mask[minus[a, i]]
-        out[i] = o
-        count += 1 if o else 0
+        count += out[i]
     return count
 
 

@@ -9,7 +9,7 @@ reached, how it stopped (clean: the closure's limit or the stop time; a state er
 statistics' onset time against linear theory.
 
 Run:  FIPY_SOLVERS=scipy NUMBA_NUM_THREADS=1 nice -n 10 python benchmarks/late_stage_hydro.py [dx/l ...] [--wall SECONDS] [--sts]
-      [--cap C,C,...] [--positivity on|off|both] [--case cluster_3d.toml]
+      [--cap C,C,...] [--positivity on|off|both] [--case cluster_3d.toml] [key=value ...]
 (``--sts``: the limited runs once with ``numerics.diffusion = "explicit"`` and once with ``"sts"``, the
 super-time-stepped diffusion of granhydro/solver/sts.py, instead of limiter off/on; ``--cap``: each run
 once per ``numerics.knudsen_cap`` value (default 0, off); ``--positivity``: which limiter settings (default
@@ -90,9 +90,10 @@ def main(argv):
     wall_cap = float(wall_cap)
     caps = [float(c) for c in caps.split(",")]
     sts = "--sts" in argv
-    argv = [a for a in argv if a != "--sts"]
+    over = [a for a in argv if "=" in a]  # key=value overrides of every run, e.g. numerics.fourier=1
+    argv = [a for a in argv if a != "--sts" and "=" not in a]
     dxs = [float(x) for x in argv] or [4.0, 2.0, 1.0]
-    print(f"# {CASE}, wall cap {wall_cap} s per run")
+    print(f"# {CASE}, wall cap {wall_cap} s per run, overrides {over}")
     print("| dx/l (cells) | positivity | knudsen_cap | stop | clean | s at stop | s at max phi 0.4 | max phi | steps | wall (s) | CPU (s) | "
           "troubled cells | splits | floored | onset s (linear) | L/l |")
     print("|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|")
@@ -100,7 +101,7 @@ def main(argv):
     for dx in dxs:
         runs = [(True, "explicit"), (True, "sts")] if sts else [(p, "explicit") for p in pos_runs]
         for (pos, diffusion), cap in ((r, c) for r in runs for c in caps):
-            r = one(dx, pos, wall_cap, [f"numerics.diffusion={diffusion}", f"numerics.knudsen_cap={cap}"])
+            r = one(dx, pos, wall_cap, [f"numerics.diffusion={diffusion}", f"numerics.knudsen_cap={cap}", *over])
             print(f"| {r['dx_l']:.2f} ({r['cells']}) | {'on' if pos else 'off'}{', ' + diffusion if sts else ''} | {cap:g} | {r['reason']} | "
                   f"{'yes' if r['clean'] else 'NO'} | "
                   f"{r['s']:.1f} | {r['s04']:.1f} | {r['max_phi']:.3f} | {r['steps']} | {r['wall']:.1f} | {r['cpu']:.1f} | {r['limited']} | "

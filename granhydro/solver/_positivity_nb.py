@@ -5,7 +5,8 @@ The same detection, fallback flux and energy floor as the numpy reference
 why), written as loops that visit only the cells the limiter touches:
 
 * :func:`troubled`: the per-cell test (n and T against their floors, finiteness), one pass for the mean
-  temperature of the good cells and one for the mask;
+  temperature of the good cells and one for the mask; :func:`retest` the same after a stage was recomputed on
+  some cells (only those are tested);
 * :func:`widen`: a mask and its face neighbours;
 * :func:`correction`: the Rusanov dissipation and the free-streaming limit of the heat flux on the faces
   of the troubled cells only, from the cell fields (n, U, T, sound speed, lam, mu) of the cells those
@@ -27,36 +28,82 @@ import numpy as np
 from numba import njit
 
 
+@njit(inline="always")
+def _good_e(Q, i, nc, n_floor):
+    """``(good, e)``: cell i counts in the mean temperature (finite n > n_floor, finite e), and its internal energy density e."""
+    nvar = Q.shape[0]
+    n = Q[0, i]
+    m2 = 0.0
+    for v in range(1, nc + 1):
+        m2 += Q[v, i] * Q[v, i]
+    e = Q[nvar - 1, i] - 0.5 * m2 / n
+    return np.isfinite(n) and n > n_floor and np.isfinite(e), e
+
+
+@njit(inline="always")
+def _bad(Q, i, nc, n_floor, eps, T_mean):
+    nvar = Q.shape[0]
+    n = Q[0, i]
+    m2 = 0.0
+    ok = True
+    for v in range(1, nc + 1):
+        m2 += Q[v, i] * Q[v, i]
+        if not np.isfinite(Q[v, i]):
+            ok = False
+    e = Q[nvar - 1, i] - 0.5 * m2 / n
+    T = (2.0 / 3.0) * e / n
+    ok = ok and np.isfinite(n) and n > n_floor and np.isfinite(T) and T > eps * T_mean
+    return 0 if ok else 1
+
+
 @njit(cache=True, error_model="numpy")
-def troubled(Q, nc, n_floor, eps, bad):
-    """``bad[i] = 1`` where n <= n_floor, T <= eps T_mean or a value is not finite (T_mean: the good cells'); the count."""
-    nvar, N = Q.shape
+def troubled(Q, nc, n_floor, eps, bad, sums):
+    """``bad[i] = 1`` where n <= n_floor, T <= eps T_mean or a value is not finite (T_mean: the good cells'); the
+    count.  ``sums = [sum e, sum n]`` over the good cells (for :func:`retest`)."""
+    N = Q.shape[1]
     se = 0.0
     sn = 0.0
     for i in range(N):
-        n = Q[0, i]
-        m2 = 0.0
-        for v in range(1, nc + 1):
-            m2 += Q[v, i] * Q[v, i]
-        e = Q[nvar - 1, i] - 0.5 * m2 / n
-        if np.isfinite(n) and n > n_floor and np.isfinite(e):
+        good, e = _good_e(Q, i, nc, n_floor)
+        if good:
             se += e
-            sn += n
+            sn += Q[0, i]
+    sums[0] = se
+    sums[1] = sn
     T_mean = (2.0 / 3.0) * se / max(sn, 1e-300)
     count = 0
     for i in range(N):
-        n = Q[0, i]
-        m2 = 0.0
-        ok = True
-        for v in range(1, nc + 1):
-            m2 += Q[v, i] * Q[v, i]
-            if not np.isfinite(Q[v, i]):
-                ok = False
-        e = Q[nvar - 1, i] - 0.5 * m2 / n
-        T = (2.0 / 3.0) * e / n
-        ok = ok and np.isfinite(n) and n > n_floor and np.isfinite(T) and T > eps * T_mean
-        bad[i] = 0 if ok else 1
-        count += 0 if ok else 1
+        b = _bad(Q, i, nc, n_floor, eps, T_mean)
+        bad[i] = b
+        count += b
+    return count
+
+
+@njit(cache=True, error_model="numpy")
+def retest(out, base, sub, nc, n_floor, eps, sums, bad):
+    """:func:`troubled` of ``out``, a copy of ``base`` changed only in the cells ``sub``, which hold every troubled
+    cell of ``base``: the good cells' sums updated over ``sub``, and only ``sub`` tested (a cell outside it was good
+    in ``base``; it could change only through the ~1e-16 shift of T_mean, against the floor eps T_mean)."""
+    se = sums[0]
+    sn = sums[1]
+    for k in range(sub.shape[0]):
+        i = sub[k]
+        good, e = _good_e(base, i, nc, n_floor)
+        if good:
+            se -= e
+            sn -= base[0, i]
+        good, e = _good_e(out, i, nc, n_floor)
+        if good:
+            se += e
+            sn += out[0, i]
+    T_mean = (2.0 / 3.0) * se / max(sn, 1e-300)
+    bad[:] = 0
+    count = 0
+    for k in range(sub.shape[0]):
+        i = sub[k]
+        b = _bad(out, i, nc, n_floor, eps, T_mean)
+        bad[i] = b
+        count += b
     return count
 
 

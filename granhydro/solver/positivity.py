@@ -218,10 +218,11 @@ class CompiledPositivityLimiter(PositivityLimiter):
         self._axis_comp = np.array([model.comps.index(a) if a in model.comps else -1 for a in range(d)], dtype=np.int64)
         self._nc = len(model.comps)
         self._loc = np.zeros(N, dtype=np.int64)  # cell -> its index in the gathered cells (read only there)
+        self._sums = np.zeros(2)  # sum e, sum n over the good cells of the last troubled() state
 
     def troubled(self, Q) -> np.ndarray:
         bad = np.empty(Q.shape[1], dtype=np.uint8)
-        self._nb.troubled(np.ascontiguousarray(Q, dtype=float), self._nc, self.n_floor, EPS, bad)
+        self._nb.troubled(np.ascontiguousarray(Q, dtype=float), self._nc, self.n_floor, EPS, bad, self._sums)
         return bad.view(bool)
 
     def _widen(self, mask):
@@ -266,13 +267,15 @@ class CompiledPositivityLimiter(PositivityLimiter):
         base = np.ascontiguousarray(Qs, dtype=float)
         out = np.empty_like(base)
         cells = bad
+        sums = self._sums.copy()  # of base
+        newbad = np.empty(base.shape[1], dtype=np.uint8)
         for _ in range(MAX_WIDEN):
             sub, fix = self._sparse_correction(Q, cells)
             self._nb.patch(base, Q0, Q, dQ, fix, sub, float(a), float(b), float(dt), out)
-            bad = self.troubled(out)
-            if not bad.any():
+            # sub holds every troubled cell of base (it widens them): only its cells changed, only they are tested
+            if not self._nb.retest(out, base, sub, self._nc, self.n_floor, EPS, sums, newbad):
                 return out, True
-            cells = self._widen(cells | bad)
+            cells = self._widen(cells | newbad.view(bool))
         return out, False
 
     def energy_floor(self, Q, Qs):

@@ -12,8 +12,8 @@ From a late-stage state (a checkpoint, or an ``np.savez`` of ``Simulation.state_
    explicit scheme as shipped, (b) the explicit scheme with a locally implicit (residual-smoothed)
    update of the void cells: the step is ``min(cfl, collision, dt_max, max(dt_diffusion, dt_void))``,
    ``dt_void`` the explicit diffusion limit of ``K`` times the mean state's diffusivity (``--k``, default
-   2), and on every face whose diffusivity ``D_f = max(D_i, D_j)`` exceeds the largest stable one at that
-   step, ``D_stab = fourier / (2 dt sum 1/dx^2)``, each stage's increment is smoothed implicitly,
+   2), and on every face whose diffusivity ``D_f`` (the face-averaged ``4/3 eta + kappa`` and ``2/3 lam``
+   over the lighter cell's density) exceeds the largest stable one at that step, ``D_stab = fourier / (2 dt sum 1/dx^2)``, each stage's increment is smoothed implicitly,
    ``(I - L_beta) dQ~ = dQ`` with ``L_beta`` the conservative face Laplacian of weights
    ``beta_f / dx^2 = dt (D_f - D_stab) / dx^2`` (backward Euler on the part of the diffusion the step
    cannot carry explicitly: for a linear diffusion the stage factor ``z~ = y / (1 + y - m) <= 1``,

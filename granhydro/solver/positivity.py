@@ -43,7 +43,8 @@ Two implementations of the same algorithm: :class:`PositivityLimiter` (numpy, th
 below) and :class:`CompiledPositivityLimiter` (``solver/_positivity_nb.py``, used with the compiled
 right-hand side): the same states to round-off and the same counters (tests/test_positivity_compiled.py),
 at a cost proportional to the troubled region instead of the grid (the 3D cluster scene's late stage:
-4x less CPU time to the closure's limit, docs/accuracy.md).
+5x less CPU time to the closure's limit with the Knudsen cap, 2.5-3x at equal s without it,
+docs/accuracy.md).
 
 Counters: :attr:`PositivityLimiter.limited_cells` (troubled cells found, summed over stages),
 :attr:`PositivityLimiter.splits` (half-step splits) and :attr:`PositivityLimiter.floored_cells`

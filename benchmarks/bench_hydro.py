@@ -2,19 +2,16 @@
 
 1. At 128^2 and 64^3 cells: cell-steps per second of granhydro.solver's SSP-RK3 step with the
    compiled right-hand side (numerics.kernel = "numba", all threads and one thread: the specialised
-   central kernels' whole-step call, 2D: one parallel region per step, 3D: one per stage; "loop": the
-   same kernels through the stage loop, one call per stage, the step before the whole-step call; and
-   the generic compiled kernel) and with the
+   central kernels, one parallel region per RHS; and the generic compiled kernel) and with the
    numpy one ("numpy", solver/model.py), beside a baseline measured in the same run: a plain explicit
    numpy finite-volume update of the same equations (np.roll on the structured array, forward Euler,
    one RHS per step).  Interleaved, best of 3, so the ratios hold on a loaded machine.
 2. Time to solution of cluster_2d at 128^2 (to its max_phi 0.45) and of cluster_3d at 64^3 to max
    phi 0.3, compiled path (stop.wall_time caps them; the line says where each stopped), against the
    numpy path's per-step cost times the steps.
-3. Where a step's time goes, 128^2 and 64^3: the compiled path's whole-step call (every SSP stage,
-   stage update and scan in one compiled call; the run loop's first evaluation for the step limits;
-   the step rule), the compiled stage loop (the call switched off) and the numpy path (RHS
-   evaluations, stage updates, positivity check, state validation, step rule), writers' per-call cost.
+3. Where a step's time goes (RHS evaluations, stage updates, positivity check, state validation,
+   step rule, writers' per-call cost), compiled and numpy paths, 128^2 and 64^3 (the compiled stage
+   update includes the scan that its positivity check and validation read).
 4. The Enskog set (its zeta_U div U term): compiled / numpy cell-steps/s at 128^2, same run.
 5. The FiPy IMEX path against the compiled explicit one on the same scene: cluster_2d at 64^2 to
    the same scaled time (s = 20, the linear/early nonlinear phase), wall time and the error of the
@@ -94,15 +91,10 @@ class Baseline:
         self.Q = self.Q + dt * self.rhs(self.Q)
 
 
-def _advance_rate(sim, steps, dt, cpu=None):
-    """Cell-steps per wall second of ``steps`` steps; ``cpu``: a dict whose entry ``cpu[0]`` gets the best
-    cell-steps per CPU second (process time: on one thread the load-proof figure)."""
+def _advance_rate(sim, steps, dt):
     t = time.perf_counter()
-    c = time.process_time()
     for _ in range(steps):
         sim.advance(dt)
-    if cpu is not None:
-        cpu[0] = max(cpu.get(0, 0.0), sim.box.ncells * steps / max(time.process_time() - c, 1e-9))
     return sim.box.ncells * steps / (time.perf_counter() - t)
 
 
@@ -119,31 +111,24 @@ def cell_steps(cells, dim, steps, repeats=3):
     # the generic compiled kernel (neighbour tables, the compiled path before the specialised central kernels)
     sims["generic"] = build(load_scene(case, ov + ["numerics.kernel=numba"]))
     sims["generic"].model._central = None
-    # the compiled path without its whole-step call (the stage loop: one RHS call per stage, the previous step)
-    sims["loop"] = build(load_scene(case, ov + ["numerics.kernel=numba"]))
-    sims["loop"].model.ssp_step = lambda *a, **kw: None
     dt = min(sims["numpy"].step_limits().values())
     for s in sims.values():
         s.advance(dt)  # warm-up (compilation is cached; first-call overheads out of the timing)
     base = Baseline(sims["numpy"])
     nthreads = numba.get_num_threads()
-    cpu = {"numba_1thread": {}, "loop_1thread": {}, "numpy": {}}
-    best = {"numba": 0.0, "numba_1thread": 0.0, "loop": 0.0, "loop_1thread": 0.0, "generic": 0.0, "numpy": 0.0, "baseline": 0.0}
+    best = {"numba": 0.0, "numba_1thread": 0.0, "generic": 0.0, "numpy": 0.0, "baseline": 0.0}
     for _ in range(repeats):
         numba.set_num_threads(nthreads)
         best["numba"] = max(best["numba"], _advance_rate(sims["numba"], steps * 5, dt))
-        best["loop"] = max(best["loop"], _advance_rate(sims["loop"], steps * 5, dt))
         best["generic"] = max(best["generic"], _advance_rate(sims["generic"], steps * 5, dt))
         numba.set_num_threads(1)
-        best["numba_1thread"] = max(best["numba_1thread"], _advance_rate(sims["numba"], steps * 5, dt, cpu["numba_1thread"]))
-        best["loop_1thread"] = max(best["loop_1thread"], _advance_rate(sims["loop"], steps * 5, dt, cpu["loop_1thread"]))
+        best["numba_1thread"] = max(best["numba_1thread"], _advance_rate(sims["numba"], steps * 5, dt))
         numba.set_num_threads(nthreads)
-        best["numpy"] = max(best["numpy"], _advance_rate(sims["numpy"], steps, dt, cpu["numpy"]))
+        best["numpy"] = max(best["numpy"], _advance_rate(sims["numpy"], steps, dt))
         t = time.perf_counter()
         for _ in range(steps):
             base.step(dt)
         best["baseline"] = max(best["baseline"], sims["numpy"].box.ncells * steps / (time.perf_counter() - t))
-    best["cpu"] = {k: v[0] for k, v in cpu.items()}
     return best, nthreads
 
 
@@ -156,48 +141,31 @@ def _best_ms(f, k):
     return best * 1e3
 
 
-def breakdown(cells, dim, kernel, k=5, stage_loop=False):
+def breakdown(cells, dim, kernel, k=5):
     """ms per SSP-RK3 step by part (best of ``k`` per part, same state): 3 RHS evaluations, 3 stage
-    updates, 3 positivity checks, the state validation, the step rule; writers per call.  The compiled
-    path's whole-step call (``CompiledModel.ssp_step``: every stage, update and scan in one compiled call)
-    instead: the run loop's first evaluation (for the step limits), the whole-step call given it, the step
-    rule; ``stage_loop``: the compiled path with the whole-step call switched off (the stage loop)."""
+    updates, 3 positivity checks, the state validation, the step rule; writers per call."""
     case = "cluster_2d.toml" if dim == 2 else "cluster_3d.toml"
     sim = build(load_scene(case, [f"domain.cells={cells}", "output.progress=false", f"numerics.kernel={kernel}"]))
-    m = sim.model
-    if stage_loop:
-        m.ssp_step = lambda *a, **kw: None
     for _ in range(2):
         sim.take_step(math.inf)
-    Q = sim.Q
-    fused = getattr(m, "ssp_step", None)
-    if fused is not None and fused(Q, 1e-3, sim.stages, None, sim.limiter) is not None:
-        first = m.rhs(Q)
-        dt = min(sim.step_limits(cached=m.last_check).values())
-        parts = {
-            "rhs (the run loop's, for the step limits)": _best_ms(lambda: m.rhs(Q), k),
-            "whole-step call (3 stages, updates, scans; first given)": _best_ms(lambda: fused(Q, dt, sim.stages, first, sim.limiter), k),
-            "whole-step call without first (3 RHS)": _best_ms(lambda: fused(Q, dt, sim.stages, None, sim.limiter), k),
-            "step rule": _best_ms(lambda: sim.step_limits(cached=m.last_check), k),
-        }
-    else:
-        combine = getattr(m, "combine", None)
-        if combine is None:
-            from granhydro.solver.simulation import _combine as combine
-        dQ, _ = m.rhs(Q)
-        validate = getattr(m, "validate", m.check)
-        # the limiter's look at a stage and the end-of-step validation, on the stage just computed (compiled path:
-        # both read the stage update's scan; numpy path: PositivityLimiter.troubled and Model.check)
-        Qs = combine(Q, Q, dQ, 0.5, 0.5, 1e-3)
-        pos = 3 * _best_ms(lambda: sim.limiter.stage(combine, Q, Q, dQ, 0.5, 0.5, 1e-3, Qs), k) if sim.limiter else 0.0
-        val = _best_ms(lambda: validate(Qs), k)
-        parts = {
-            "rhs": 3 * _best_ms(lambda: m.rhs(Q), k),
-            "stage update": 3 * _best_ms(lambda: combine(Q, Q, dQ, 0.5, 0.5, 1e-3), k),
-            "positivity check": pos,
-            "validation": val,
-            "step rule": _best_ms(lambda: sim.step_limits(cached=m.last_check), k),
-        }
+    m, Q = sim.model, sim.Q
+    combine = getattr(m, "combine", None)
+    if combine is None:
+        from granhydro.solver.simulation import _combine as combine
+    dQ, _ = m.rhs(Q)
+    validate = getattr(m, "validate", m.check)
+    # the limiter's look at a stage and the end-of-step validation, on the stage just computed (compiled path:
+    # both read the stage update's scan; numpy path: PositivityLimiter.troubled and Model.check)
+    Qs = combine(Q, Q, dQ, 0.5, 0.5, 1e-3)
+    pos = 3 * _best_ms(lambda: sim.limiter.stage(combine, Q, Q, dQ, 0.5, 0.5, 1e-3, Qs), k) if sim.limiter else 0.0
+    val = _best_ms(lambda: validate(Qs), k)
+    parts = {
+        "rhs": 3 * _best_ms(lambda: m.rhs(Q), k),
+        "stage update": 3 * _best_ms(lambda: combine(Q, Q, dQ, 0.5, 0.5, 1e-3), k),
+        "positivity check": pos,
+        "validation": val,
+        "step rule": _best_ms(lambda: sim.step_limits(cached=m.last_check), k),
+    }
     total = _best_ms(lambda: sim.take_step(math.inf), max(2, k // 2))
     writers = {"diagnostics row (per call)": _best_ms(sim.diagnostics, 3), "snapshot fields (per call)": _best_ms(sim.snapshot, 2)}
     return parts, total, writers, sim.scene.output.diagnostics_every
@@ -277,9 +245,6 @@ def main():
     if "--parts" in sys.argv:
         parts = {int(x) for x in sys.argv[sys.argv.index("--parts") + 1].split(",")}
     if "--threads" in sys.argv:
-        from granhydro.solver.kernels import available
-
-        available()  # numba imported the way the solver does (OMP_WAIT_POLICY=PASSIVE first: else OpenMP spins)
         import numba
 
         numba.set_num_threads(int(sys.argv[sys.argv.index("--threads") + 1]))
@@ -287,23 +252,16 @@ def main():
     print("granhydro hydro benchmark (2 cores shared by several engineers: absolute numbers are loaded; use the same-run ratios)")
     if 1 in parts:
         print("\n1. cell-steps/s, SSP-RK3 steps (3 RHS each) of the cluster scenes; baseline: np.roll forward Euler (1 RHS per step)")
-        print(f"{'grid':>6} {'numba':>10} {'numba 1 thr':>12} {'loop':>10} {'loop 1 thr':>11} {'generic':>10} {'numpy':>10} {'np.roll':>10} "
-              f"{'numba/numpy':>12} {'1thr/numpy':>11} {'loop/numpy':>11} {'generic/numpy':>14} {'numba/np.roll':>14}")
+        print(f"{'grid':>6} {'numba':>10} {'numba 1 thr':>12} {'generic':>10} {'numpy':>10} {'np.roll':>10} {'numba/numpy':>12} {'1thr/numpy':>11} "
+              f"{'generic/numpy':>14} {'numba/np.roll':>14}")
         for cells, dim, steps in ((128, 2, 4 if quick else 10), (64, 3, 2 if quick else 4)):
             b, nt = cell_steps(cells, dim, steps, repeats=2 if quick else 3)
-            print(f"{f'{cells}^{dim}':>6} {b['numba']:10.3g} {b['numba_1thread']:12.3g} {b['loop']:10.3g} {b['loop_1thread']:11.3g} "
-                  f"{b['generic']:10.3g} {b['numpy']:10.3g} {b['baseline']:10.3g} "
-                  f"{b['numba'] / b['numpy']:12.2f} {b['numba_1thread'] / b['numpy']:11.2f} {b['loop'] / b['numpy']:11.2f} "
-                  f"{b['generic'] / b['numpy']:14.2f} {b['numba'] / b['baseline']:14.2f}   ({nt} threads; loop: the compiled stage loop "
-                  f"without the whole-step call; generic: the generic compiled kernel, {nt} threads)", flush=True)
+            print(f"{f'{cells}^{dim}':>6} {b['numba']:10.3g} {b['numba_1thread']:12.3g} {b['generic']:10.3g} {b['numpy']:10.3g} {b['baseline']:10.3g} "
+                  f"{b['numba'] / b['numpy']:12.2f} {b['numba_1thread'] / b['numpy']:11.2f} {b['generic'] / b['numpy']:14.2f} "
+                  f"{b['numba'] / b['baseline']:14.2f}   ({nt} threads; generic: the generic compiled kernel, {nt} threads)", flush=True)
             print(f"{'':>6} issue 13 target: numba >= 10x numpy -> {b['numba'] / b['numpy']:.1f}x with {nt} threads "
                   f"({'met' if b['numba'] >= 10 * b['numpy'] else 'NOT met'}), {b['numba_1thread'] / b['numpy']:.1f}x with 1 thread "
                   f"({'met' if b['numba_1thread'] >= 10 * b['numpy'] else 'NOT met'})", flush=True)
-            c = b["cpu"]
-            print(f"{'':>6} per CPU second (process time; one thread, the load-proof figure): numba {c['numba_1thread']:.3g}, "
-                  f"stage loop {c['loop_1thread']:.3g}, numpy {c['numpy']:.3g} cell-steps/s: numba/numpy "
-                  f"{c['numba_1thread'] / c['numpy']:.2f}, loop/numpy {c['loop_1thread'] / c['numpy']:.2f}, "
-                  f"numba/loop {c['numba_1thread'] / c['loop_1thread']:.2f}", flush=True)
     if 2 in parts:
         print("\n2. time to solution (compiled path; the numpy path's time is estimated from its measured per-step cost)")
         runs = [("cluster_2d.toml", ["domain.cells=128"], 300 if quick else 900),
@@ -326,10 +284,10 @@ def main():
     if 3 in parts:
         print("\n3. where a step goes (ms per SSP-RK3 step, best of several on the same state; writers per call)")
         for cells, dim in ((128, 2), (64, 3)):
-            for kernel, loop in (("numba", False), ("numba", True), ("numpy", False)):
-                p, total, w, every = breakdown(cells, dim, kernel, k=3 if quick else 5, stage_loop=loop)
+            for kernel in ("numba", "numpy"):
+                p, total, w, every = breakdown(cells, dim, kernel, k=3 if quick else 5)
                 share = ", ".join(f"{k} {v:.2f} ({100 * v / total:.0f} %)" for k, v in p.items())
-                print(f"{cells}^{dim} {kernel}{' (stage loop)' if loop else ''}: take_step {total:.2f} ms: {share}; "
+                print(f"{cells}^{dim} {kernel}: step {total:.2f} ms = {share}; "
                       + ", ".join(f"{k} {v:.1f} ms" for k, v in w.items()) + f" (diagnostics every {every} steps)")
     if 4 in parts:
         print("\n4. Enskog transport (zeta_U div U term), 128^2 cluster_2d, compiled / numpy, interleaved best of 3")

@@ -152,7 +152,7 @@ def test_the_zeta_u_term_of_the_compiled_path_is_not_negligible():
 
 
 @pytest.mark.parametrize("case, cells", [("cluster_2d.toml", 33), ("cluster_2d.toml", 4), ("cluster_3d.toml", 7)])
-def test_central_kernel_blocks_give_the_same_rhs_for_any_thread_count(case, cells, monkeypatch):
+def test_central_kernel_blocks_give_the_same_rhs_for_any_thread_count(case, cells):
     """The central kernels cut the grid into one block of planes per thread, each recomputing its halo
     planes: one and two threads (uneven blocks at 33 and 7 planes, blocks of two planes at 4) give the
     same right-hand side and step limits bit for bit, equal to Model.rhs to round-off."""
@@ -162,7 +162,6 @@ def test_central_kernel_blocks_give_the_same_rhs_for_any_thread_count(case, cell
 
     if numba.config.NUMBA_NUM_THREADS < 2:
         pytest.skip("needs two numba threads")
-    monkeypatch.setattr(kernels, "MIN_BLOCK_CELLS", 0)  # blocks on these small grids too
     sim = build(load_scene(case, [f"domain.cells={cells}", "initial.amplitude=0.1", "numerics.kernel=numba", "output.progress=false"]))
     m = sim.model
     assert m._central is not None
@@ -208,89 +207,3 @@ def test_the_stage_scan_finds_the_cells_the_positivity_check_finds():
         assert m.untroubled(Qs, lim.n_floor, EPS) == (not lim.troubled(Qs).any()) == (spoil is None), name
     # a stage that is not the last combine output is never declared untroubled from a stale scan
     assert not m.untroubled(sim.Q.copy(), lim.n_floor, EPS)
-
-
-def _stage_loop(sim):
-    """The same simulation with the compiled whole-step call switched off (Simulation._ssp_step's stage loop)."""
-    sim.model.ssp_step = lambda *args, **kwargs: None
-    return sim
-
-
-def _fused_steps(sim, nsteps):
-    for k in range(nsteps):  # every other step with the run loop's first evaluation given (take_step), else without
-        first = sim.model.rhs(sim.Q)
-        dt = min(sim.step_limits(cached=sim.model.last_check).values())
-        sim.advance(dt, first=first if k % 2 else None)
-    return sim
-
-
-@pytest.mark.parametrize("case, cells", [("cluster_2d.toml", 33), ("cluster_2d.toml", 6), ("cluster_3d.toml", 7)])
-def test_the_whole_step_call_equals_the_stage_loop_for_any_thread_count(case, cells, monkeypatch):
-    """CompiledModel.ssp_step (every SSP stage, stage update and scan in one compiled call; 2D: one parallel
-    region, each block recomputing HALO more rows per later stage) gives the stage loop's state bit for bit,
-    on one and two threads (uneven blocks at 33 and 7 planes; at 6 rows the blocks' stage ranges wrap the
-    whole grid), with and without the run loop's first evaluation."""
-    import numba
-
-    if numba.config.NUMBA_NUM_THREADS < 2:
-        pytest.skip("needs two numba threads")
-    monkeypatch.setattr(kernels, "MIN_BLOCK_CELLS", 0)  # blocks on these small grids too
-    ov = [f"domain.cells={cells}", "initial.amplitude=0.1", "numerics.kernel=numba", "output.progress=false"]
-    got = []
-    before = numba.get_num_threads()
-    try:
-        for nt in (1, 2):
-            numba.set_num_threads(nt)
-            sim = build(load_scene(case, ov))
-            calls = []
-            step = sim.model.ssp_step
-            sim.model.ssp_step = lambda *a, **k: calls.append(step(*a, **k)) or calls[-1]
-            _fused_steps(sim, 12)
-            assert len(calls) == 12 and all(c is not None for c in calls)  # every step was the whole-step call
-            assert len(sim.model._blocks()[0]) - 1 == nt
-            got.append(sim)
-    finally:
-        numba.set_num_threads(before)
-    ref = _fused_steps(_stage_loop(build(load_scene(case, ov))), 12)
-    assert np.array_equal(got[0].Q, got[1].Q) and got[0].collisions == got[1].collisions
-    assert np.array_equal(got[0].Q, ref.Q)
-    assert got[0].collisions == pytest.approx(ref.collisions, rel=1e-14)  # the rate sums: per row, then in row order
-
-
-def test_the_whole_step_call_hands_a_troubled_stage_to_the_positivity_limiter():
-    """A stage the positivity check must look at (a nearly empty cell) makes ssp_step decline (None), so the
-    stage loop and its limiter take the step: the same state and limiter counts as without the call; an
-    invalid state gives the same StateError."""
-    from granhydro.solver.model import StateError
-
-    ov = ["domain.cells=16", "numerics.kernel=numba", "output.progress=false"]
-    sims = [build(load_scene("cluster_2d.toml", ov)), _stage_loop(build(load_scene("cluster_2d.toml", ov)))]
-    for sim in sims:
-        Q = sim.Q.copy()
-        Q[:, 50] *= 1e-9 * np.mean(Q[0]) / Q[0, 50]  # n 1e-9 of the mean, below the limiter's floor
-        sim.Q = Q
-    dt = 1e-3 * min(sims[0].step_limits().values())  # a short step: the stages keep the cell below the floor
-    assert sims[0].model.ssp_step(sims[0].Q, dt, sims[0].stages, None, sims[0].limiter) is None
-    for sim in sims:
-        sim.advance(dt)
-    assert sims[0].limiter.limited_cells == sims[1].limiter.limited_cells > 0
-    assert np.array_equal(sims[0].Q, sims[1].Q)
-    bad = sims[0].Q.copy()
-    bad[-1, 5] = -1.0
-    assert sims[0].model.ssp_step(bad, dt, sims[0].stages, None, None) is None
-    msgs = []
-    for sim in sims:
-        with pytest.raises(StateError) as e:
-            sim._ssp_step(bad, dt)
-        msgs.append(str(e.value))
-    assert msgs[0] == msgs[1] and "cell 5" in msgs[0]
-
-
-def test_a_small_grid_runs_as_one_block():
-    """Below kernels.MIN_BLOCK_CELLS cells per block the central kernels take one block (one thread)."""
-    import numba
-
-    sim = build(load_scene("cluster_2d.toml", ["domain.cells=32", "numerics.kernel=numba", "output.progress=false"]))
-    assert sim.box.ncells < 2 * kernels.MIN_BLOCK_CELLS and len(sim.model._blocks()[0]) - 1 == 1
-    big = build(load_scene("cluster_2d.toml", ["domain.cells=128", "numerics.kernel=numba", "output.progress=false"]))
-    assert len(big.model._blocks()[0]) - 1 == min(numba.get_num_threads(), 4)

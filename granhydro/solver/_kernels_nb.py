@@ -247,9 +247,7 @@ def _rhs_py(Q, chi, g, plus, minus, dx, comps, alpha, gamma, beta, transfer, coo
 
 # ---------------------------------------------------------------------------------------------
 # the specialised central kernels: 2D and 3D structured grids, every resolved velocity component
-# carried, central convection (the cluster scenes); one evaluation, or a whole SSP step (every stage,
-# its update and its scan: _block2_py / _block3_py per block and stage).  One parallel region per
-# evaluation (2D: per whole step, each block computing HALO more planes per later stage): the grid is
+# carried, central convection (the cluster scenes).  One parallel region per evaluation: the grid is
 # cut into blocks of planes along its last axis (y in 2D, z in 3D), one per thread; each block
 # computes its planes of dQ in its own scratch columns, with HALO planes on each side recomputed (so
 # no block waits for another).  Inside a block, the passes run over x-rows (x fastest, FiPy's order):
@@ -391,28 +389,28 @@ def _face(a, d, c, P, M, PP, V, CG, F, ih, i2h, bh, beta, cooling):
 
 
 @njit(inline="always")
-def _dq(v, qi, c, d, My, Mz, Q, V, CG, F, ih0, ih1, ih2, gamma, cooling, has_zu):
-    """dQ_v of the cell at padded index c (its stage input at Q[:, qi]; -y and -z neighbours My, Mz): minus
-    the flux differences, then the sources."""
+def _update(q, c, d, My, Mz, Q, V, CG, F, ih0, ih1, ih2, gamma, cooling, has_zu, dQ):
+    """dQ of cell q (padded index c, -y and -z neighbours My, Mz): minus the flux differences, then the sources."""
     nvar = d + 2
     Mx = c - _u(1)
-    r = (0.0 - (F[v, c] - F[v, Mx]) * ih0) - (F[nvar + v, c] - F[nvar + v, My]) * ih1
-    if d == 3:
-        r = r - (F[2 * nvar + v, c] - F[2 * nvar + v, Mz]) * ih2
-    if v == nvar - 1:
-        if cooling:
-            n = V[_VN, c]
-            T = V[_VT, c]
-            r = r - 1.5 * n * V[_VZETA, c] * T
-            if has_zu:
-                dv = 0.0
-                for j in range(d):
-                    dv += CG[j * d + j, c]
-                r = r - 1.5 * n * T * V[_VZU, c] * dv
-        r = r + 2.0 * gamma * Q[v, qi]
-    elif v > 0:
-        r = r + gamma * Q[v, qi]
-    return r
+    for v in range(nvar):
+        r = (0.0 - (F[v, c] - F[v, Mx]) * ih0) - (F[nvar + v, c] - F[nvar + v, My]) * ih1
+        if d == 3:
+            r = r - (F[2 * nvar + v, c] - F[2 * nvar + v, Mz]) * ih2
+        if v == nvar - 1:
+            if cooling:
+                n = V[_VN, c]
+                T = V[_VT, c]
+                r = r - 1.5 * n * V[_VZETA, c] * T
+                if has_zu:
+                    dv = 0.0
+                    for j in range(d):
+                        dv += CG[j * d + j, c]
+                    r = r - 1.5 * n * T * V[_VZU, c] * dv
+            r = r + 2.0 * gamma * Q[v, q]
+        elif v > 0:
+            r = r + gamma * Q[v, q]
+        dQ[v, q] = r
 
 
 @njit(inline="always")
@@ -444,382 +442,138 @@ def _row_faces(a, d, rb, rp, rm, rpp, nx, V, CG, F, ih, i2h, bh, beta, cooling):
 
 
 @njit(inline="always")
-def _row_out(d, q0, qi, qo, rb, rym, rzm, nx, Q0, Q, V, CG, F, ih0, ih1, ih2, gamma, cooling, has_zu, a, b, dt, stage, out):
-    """A padded row's update (rb; rym, rzm: its -y and -z neighbour rows; its cells at Q[:, qi] of the stage
-    input): ``stage`` False: dQ into out[:, qo]; True: the SSP stage ``a Q0 + b (Q + dt dQ)`` into out[:, qo]
-    (Q0 at q0; the expression of :func:`combine`, fused)."""
-    nvar = d + 2
+def _row_update(d, qb, rb, rym, rzm, nx, Q, V, CG, F, ih0, ih1, ih2, gamma, cooling, has_zu, dQ):
     for i in range(nx):
-        c = rb + _u(i)
-        for v in range(nvar):
-            r = _dq(v, qi + _u(i), c, d, rym + _u(i), rzm + _u(i), Q, V, CG, F, ih0, ih1, ih2, gamma, cooling, has_zu)
-            if not stage:
-                out[v, qo + _u(i)] = r
-            elif a != 0.0:
-                out[v, qo + _u(i)] = a * Q0[v, q0 + _u(i)] + b * (Q[v, qi + _u(i)] + dt * r)
-            else:
-                out[v, qo + _u(i)] = Q[v, qi + _u(i)] + dt * r
-
-
-@njit(inline="always")
-def _row_first(d, q0, qo, nx, Q0, dQ0, a, b, dt, out):
-    """The first SSP stage of a row from a given ``dQ0 = R(Q0)`` (the run loop's evaluation for the step limits)."""
-    for v in range(d + 2):
-        for i in range(nx):
-            q = q0 + _u(i)
-            if a != 0.0:
-                out[v, qo + _u(i)] = a * Q0[v, q] + b * (Q0[v, q] + dt * dQ0[v, q])
-            else:
-                out[v, qo + _u(i)] = Q0[v, q] + dt * dQ0[v, q]
-
-
-@njit(inline="always")
-def _scan_body(d, Qo, qo, nx, V, rb, rate, st):
-    nvar = d + 2
-    se = 0.0
-    sn = 0.0
-    mn = np.inf
-    mx = -np.inf
-    me = np.inf
-    for i in range(nx):
-        q = qo + _u(i)
-        n = Qo[0, q]
-        m2 = 0.0
-        for v in range(1, d + 1):
-            m2 += Qo[v, q] * Qo[v, q]
-        e = Qo[nvar - 1, q] - 0.5 * m2 / n
-        se += e
-        sn += n
-        mn = min(mn, n)
-        mx = max(mx, n)
-        me = min(me, e / n)
-    st[0] += se
-    st[1] += sn
-    st[2] = min(st[2], mn)
-    st[3] = max(st[3], mx)
-    st[4] = min(st[4], me)
-    if rate:
-        s = 0.0
-        s1 = 0.0
-        for i in range(nx):
-            c = rb + _u(i)
-            n = V[_VN, c]
-            s += n * V[_VNU, c]
-            s1 += n
-        st[5] += s
-        st[6] += s1
-
-
-@njit(cache=True, error_model="numpy", fastmath=True)
-def _scan_row2(Qo, qo, nx, V, rb, rate, st):
-    """Add the scan of a 2D stage row ``Qo[:, qo .. qo + nx - 1]`` to st = [sum e, sum n, min n, max n, min e/n,
-    sum n nu, sum n] (the last two over the stage input's cells V[:, rb ..] if ``rate``; fastmath: reassociated
-    sums and extrema, vectorised as in :func:`_scan`; a row's scan depends on the row alone)."""
-    _scan_body(2, Qo, qo, nx, V, rb, rate, st)
-
-
-@njit(cache=True, error_model="numpy", fastmath=True)
-def _scan_row3(Qo, qo, nx, V, rb, rate, st):
-    """:func:`_scan_row2` of a 3D stage row."""
-    _scan_body(3, Qo, qo, nx, V, rb, rate, st)
+        _update(qb + _u(i), rb + _u(i), d, rym + _u(i), rzm + _u(i), Q, V, CG, F, ih0, ih1, ih2, gamma, cooling, has_zu, dQ)
 
 
 #: halo planes of a block (the update of a plane needs the faces of the plane below, which need the
-#: cells up to two planes away): also the planes an SSP stage's input must extend beyond its output
+#: cells up to two planes away)
 HALO = 2
 
 
-def _block2_py(s, nst, first, rng, Q0, dQ0, Qin, Qo, co, chi, g, nx, ny, dx, par, cooling, has_zu, cs_chi, V, X, CG, F, rows, ob):
-    """Rows o0 .. o1 - 1 (global, taken mod ny) of stage s (``nst = 0``: one evaluation, dQ) from the stage
-    input Qin (row r at (r - ibase) mod iW; Q0, dQ0 at r mod ny) into Qo (row r at (r - obase) mod oW), in
-    one block's scratch columns (ob: the first real cell); the rows j0 .. j1 - 1 among them are the block's
-    own: their scan goes to rows[s, r].  Returns 1 if an input cell is invalid (then the output is garbage).
-    ``rng = (j0, j1, o0, o1, ibase, iW, obase, oW)``, ``co = (a, b, dt)`` of the stage, ``par = (alpha,
-    gamma, beta, transfer, phi_max, klen)`` (tuples: a call of more than 30 arguments cannot be inlined).
-
-    The passes as a pipeline over the rows (each row's pass 1, then as soon as their inputs exist the
-    gradients one row behind, the faces two behind, the update three behind), so that a row's fields are
-    reused while they are in cache."""
-    j0, j1, o0, o1, ibase, iW, obase, oW = rng
-    a, b, dt = co
-    alpha, gamma, beta, transfer, phi_max, klen = par
+def _central2_py(Q, chi, g, shape, dx, alpha, gamma, beta, transfer, cooling, phi_max, has_zu, cs_chi, V, X, CG, F, dQ, bad, lim, blk, klen):
+    """The 2D central right-hand side into dQ and the step-limit maxima into lim; 0, or 1 if a cell is
+    invalid (then dQ is not computed).  One parallel region: block b computes the rows blk[b] ..
+    blk[b+1] - 1 of dQ, in its own scratch columns b * S .. (b + 1) * S - 1 of V, X, CG, F, holding those
+    rows and HALO rows on each side (recomputed by both neighbouring blocks).  ``cs_chi``: compute the Carnahan-Starling chi, g
+    in the kernel (else chi, g hold the closure's)."""
+    nx, ny = shape[0], shape[1]
     L = nx + 2 * XPAD
     H = HALO
-    stage = nst > 0
-    if stage:
-        for r in range(j0, j1):
-            st = rows[s, r]
-            st[0] = 0.0
-            st[1] = 0.0
-            st[2] = np.inf
-            st[3] = -np.inf
-            st[4] = np.inf
-            st[5] = 0.0
-            st[6] = 0.0
-    if s == 0 and first:  # the first stage from the run loop's dQ0 = R(Q0)
-        for r in range(o0, o1):
-            qo = _u(((r - obase) % oW) * nx)
-            _row_first(2, _u((r % ny) * nx), qo, nx, Q0, dQ0, a, b, dt, Qo)
-            if r >= j0 and r < j1:
-                _scan_row2(Qo, qo, nx, V, _u(ob), False, rows[s, r])
-        return 0
     ih0, ih1 = 1.0 / dx[0], 1.0 / dx[1]
     i2h0, i2h1 = 1.0 / (2.0 * dx[0]), 1.0 / (2.0 * dx[1])
-    m = o1 - o0 + 2 * H  # local rows: lr <-> global row o0 - H + lr
-    flag = 0
-    for t in range(m + 1):
-        if t < m:
-            lr = t
-            qb = _u(((o0 - H + lr - ibase) % iW) * nx)
-            rb = _u(lr * L + ob)
-            _chi_row(qb, rb, nx, Qin, chi, g, X, cs_chi)
-            for i in range(nx):
-                q = qb + _u(i)
-                c = rb + _u(i)
-                n, T, bad_c = _prim(q, c, 2, Qin, V, phi_max)
-                flag |= bad_c
-                _store(c, V, n, T, X[1, c] * transfer, cap(n, T, arith(n, T, alpha, X[0, c], X[1, c], transfer), klen))
-            if has_zu:
-                for i in range(nx):
-                    q = qb + _u(i)
-                    c = rb + _u(i)
-                    V[_VZU, c] = zeta_u(Qin[0, q], V[_VT, c], alpha, X[0, c], X[1, c], transfer)
-            _ghosts(rb, nx, V, NV, 2, 2)
-        lr = t - 1
-        if lr >= 1 and lr <= m - 2:
-            _row_cg(2, _u(lr * L + ob), _u((lr + 1) * L + ob), _u((lr - 1) * L + ob), _u(0), _u(0), nx, V, CG, i2h0, i2h1, 0.0)
-        lr = t - 2
-        if lr >= H - 1 and lr <= m - H - 1:
-            rb = _u(lr * L + ob)
-            if lr >= H:
-                _row_faces(0, 2, rb, rb, rb, rb, nx, V, CG, F, ih0, i2h0, beta * dx[0], beta, cooling)
-            _row_faces(1, 2, rb, _u((lr + 1) * L + ob), _u((lr - 1) * L + ob), _u((lr + 2) * L + ob), nx, V, CG, F,
-                       ih1, i2h1, beta * dx[1], beta, cooling)
-        lr = t - 3
-        if lr >= H and lr <= m - H - 1:
-            r = o0 - H + lr
-            rb = _u(lr * L + ob)
-            qo = _u(((r - obase) % oW) * nx)
-            _row_out(2, _u((r % ny) * nx), _u(((r - ibase) % iW) * nx), qo, rb, _u((lr - 1) * L + ob), _u(0), nx, Q0, Qin,
-                     V, CG, F, ih0, ih1, 0.0, gamma, cooling, has_zu, a, b, dt, stage, Qo)
-            if stage and r >= j0 and r < j1:
-                _scan_row2(Qo, qo, nx, V, rb, True, rows[s, r])
-    return flag
-
-
-def _block3_py(s, nst, first, rng, Q0, dQ0, Qin, Qo, co, chi, g, nx, ny, nz, dx, par, cooling, has_zu, cs_chi, V, X, CG, F, rows, ob):
-    """:func:`_block2_py` in 3D: the blocks, the stage ranges and the scans are z-planes (plane p of an array at
-    ((p - base) mod W) ny nx, its row j ny cells further on each)."""
-    j0, j1, o0, o1, ibase, iW, obase, oW = rng
-    a, b, dt = co
-    alpha, gamma, beta, transfer, phi_max, klen = par
-    L = nx + 2 * XPAD
-    H = HALO
-    P = ny * nx  # cells per plane of Q
-    stage = nst > 0
-    if stage:
-        for r in range(j0, j1):
-            st = rows[s, r]
-            st[0] = 0.0
-            st[1] = 0.0
-            st[2] = np.inf
-            st[3] = -np.inf
-            st[4] = np.inf
-            st[5] = 0.0
-            st[6] = 0.0
-    if s == 0 and first:
-        for p in range(o0, o1):
-            for j in range(ny):
-                qo = _u(((p - obase) % oW) * P + j * nx)
-                _row_first(3, _u((p % nz) * P + j * nx), qo, nx, Q0, dQ0, a, b, dt, Qo)
-                if p >= j0 and p < j1:
-                    _scan_row3(Qo, qo, nx, V, _u(ob), False, rows[s, p])
-        return 0
-    ih0, ih1, ih2 = 1.0 / dx[0], 1.0 / dx[1], 1.0 / dx[2]
-    i2h0, i2h1, i2h2 = 1.0 / (2.0 * dx[0]), 1.0 / (2.0 * dx[1]), 1.0 / (2.0 * dx[2])
-    mp = o1 - o0 + 2 * H  # local planes: lp <-> global plane o0 - H + lp; local row lp * ny + j
-    flag = 0
-    for t in range(mp + 1):
-        if t < mp:
-            lp = t
-            for j in range(ny):
-                lr = lp * ny + j
-                qb = _u(((o0 - H + lp - ibase) % iW) * P + j * nx)
+    nb = blk.shape[0] - 1
+    S = V.shape[1] // nb
+    for b in prange(nb):
+        j0 = blk[b]
+        m = blk[b + 1] - j0 + 2 * H  # local rows: lr <-> global row (j0 - H + lr) mod ny
+        ob = b * S + XPAD  # block b's scratch: columns b * S .. (b + 1) * S - 1 of V, X, CG, F
+        flag = 0
+        # the passes as a pipeline over the rows (each row's pass 1, then as soon as their inputs exist the
+        # gradients one row behind, the faces two behind, the update three behind), so that a row's
+        # fields are reused while they are in cache; if a cell is invalid the rest is garbage, and unused
+        for t in range(m + 1):
+            if t < m:
+                lr = t
+                qb = _u(((j0 - H + lr) % ny) * nx)
                 rb = _u(lr * L + ob)
-                _chi_row(qb, rb, nx, Qin, chi, g, X, cs_chi)
+                _chi_row(qb, rb, nx, Q, chi, g, X, cs_chi)
                 for i in range(nx):
                     q = qb + _u(i)
                     c = rb + _u(i)
-                    n, T, bad_c = _prim(q, c, 3, Qin, V, phi_max)
+                    n, T, bad_c = _prim(q, c, 2, Q, V, phi_max)
                     flag |= bad_c
                     _store(c, V, n, T, X[1, c] * transfer, cap(n, T, arith(n, T, alpha, X[0, c], X[1, c], transfer), klen))
                 if has_zu:
                     for i in range(nx):
                         q = qb + _u(i)
                         c = rb + _u(i)
-                        V[_VZU, c] = zeta_u(Qin[0, q], V[_VT, c], alpha, X[0, c], X[1, c], transfer)
+                        V[_VZU, c] = zeta_u(Q[0, q], V[_VT, c], alpha, X[0, c], X[1, c], transfer)
                 _ghosts(rb, nx, V, NV, 2, 2)
-        lp = t - 1
-        if lp >= 1 and lp <= mp - 2:
-            for j in range(ny):
-                rb = _u((lp * ny + j) * L + ob)
-                _row_cg(3, rb, _u((lp * ny + (j + 1) % ny) * L + ob), _u((lp * ny + (j + ny - 1) % ny) * L + ob),
-                        _u(((lp + 1) * ny + j) * L + ob), _u(((lp - 1) * ny + j) * L + ob), nx, V, CG, i2h0, i2h1, i2h2)
-        lp = t - 2
-        if lp >= H - 1 and lp <= mp - H - 1:
-            for j in range(ny):
-                rb = _u((lp * ny + j) * L + ob)
-                if lp >= H:
-                    _row_faces(0, 3, rb, rb, rb, rb, nx, V, CG, F, ih0, i2h0, beta * dx[0], beta, cooling)
-                    _row_faces(1, 3, rb, _u((lp * ny + (j + 1) % ny) * L + ob), _u((lp * ny + (j + ny - 1) % ny) * L + ob),
-                               _u((lp * ny + (j + 2) % ny) * L + ob), nx, V, CG, F, ih1, i2h1, beta * dx[1], beta, cooling)
-                _row_faces(2, 3, rb, _u(((lp + 1) * ny + j) * L + ob), _u(((lp - 1) * ny + j) * L + ob),
-                           _u(((lp + 2) * ny + j) * L + ob), nx, V, CG, F, ih2, i2h2, beta * dx[2], beta, cooling)
-        lp = t - 3
-        if lp >= H and lp <= mp - H - 1:
-            p = o0 - H + lp
-            for j in range(ny):
-                rb = _u((lp * ny + j) * L + ob)
-                qo = _u(((p - obase) % oW) * P + j * nx)
-                _row_out(3, _u((p % nz) * P + j * nx), _u(((p - ibase) % iW) * P + j * nx), qo, rb,
-                         _u((lp * ny + (j + ny - 1) % ny) * L + ob), _u(((lp - 1) * ny + j) * L + ob), nx, Q0, Qin,
-                         V, CG, F, ih0, ih1, ih2, gamma, cooling, has_zu, a, b, dt, stage, Qo)
-                if stage and p >= j0 and p < j1:
-                    _scan_row3(Qo, qo, nx, V, rb, True, rows[s, p])
-    return flag
-
-
-#: the block-stage functions the central kernels inline (rebound with the coefficient functions in :func:`rhs_for`)
-_block2 = njit(inline="always")(_block2_py)
-_block3 = njit(inline="always")(_block3_py)
-
-
-@njit(inline="always")
-def _stage_range(j0, j1, ext, planes):
-    """The planes of a block's stage output: its own planes j0 .. j1 - 1 and ext more on each side (all
-    planes, periodic, if that is as many)."""
-    o0 = j0 - ext
-    o1 = j1 + ext
-    if o1 - o0 >= planes:
-        return 0, planes
-    return o0, o1
-
-
-@njit(inline="always")
-def _step_tail(nst, nb, planes, bad, rows, crit, phi_max, rates):
-    """After an SSP step's parallel region: 0, with ``rates[s] = sum n nu / sum n`` of each stage's input
-    (over the planes in order: the same for any block count), or 1: let the stage loop redo the step (an
-    invalid stage input; with ``crit[0]``, a stage the positivity check would look at: a non-finite sum, min n
-    <= crit[1], min e/n <= crit[2] times its mean; or a result that fails the validation)."""
-    se = 0.0
-    sn = 0.0
-    mn = np.inf
-    mx = -np.inf
-    me = np.inf
-    for s in range(nst):
-        for b in range(nb):
-            if bad[b, s]:
-                return 1
-        se = 0.0
-        sn = 0.0
-        mn = np.inf
-        mx = -np.inf
-        me = np.inf
-        snu = 0.0
-        sn_in = 0.0
-        for r in range(planes):
-            st = rows[s, r]
-            se += st[0]
-            sn += st[1]
-            mn = min(mn, st[2])
-            mx = max(mx, st[3])
-            me = min(me, st[4])
-            snu += st[5]
-            sn_in += st[6]
-        rates[s] = snu / sn_in if sn_in > 0.0 else np.nan
-        if crit[0] > 0.0 and not (math.isfinite(se + sn) and mn > crit[1] and me > crit[2] * se / sn):
-            return 1
-    if not (math.isfinite(se + sn) and mn > 0.0 and me > 0.0 and (math.pi / 6.0) * mx <= phi_max):
+            lr = t - 1
+            if lr >= 1 and lr <= m - 2:
+                _row_cg(2, _u(lr * L + ob), _u((lr + 1) * L + ob), _u((lr - 1) * L + ob), _u(0), _u(0), nx, V, CG, i2h0, i2h1, 0.0)
+            lr = t - 2
+            if lr >= H - 1 and lr <= m - H - 1:
+                rb = _u(lr * L + ob)
+                if lr >= H:
+                    _row_faces(0, 2, rb, rb, rb, rb, nx, V, CG, F, ih0, i2h0, beta * dx[0], beta, cooling)
+                _row_faces(1, 2, rb, _u((lr + 1) * L + ob), _u((lr - 1) * L + ob), _u((lr + 2) * L + ob), nx, V, CG, F,
+                           ih1, i2h1, beta * dx[1], beta, cooling)
+            lr = t - 3
+            if lr >= H and lr <= m - H - 1:
+                _row_update(2, _u((j0 - H + lr) * nx), _u(lr * L + ob), _u((lr - 1) * L + ob), _u(0), nx, Q, V, CG, F,
+                            ih0, ih1, 0.0, gamma, cooling, has_zu, dQ)
+        bad[b] = flag
+    if bad.max() > 0:
         return 1
+    limits(V, shape, dx, blk, lim)
     return 0
 
 
-def _central2_py(Q0, dQ0, first, chi, g, shape, dx, alpha, gamma, beta, transfer, cooling, phi_max, has_zu, cs_chi,
-                 V, X, CG, F, SB, SA, SBB, dt, out, bad, rows, lim, crit, rates, blk, klen):
-    """The 2D central right-hand side, or a whole SSP step, in one compiled call and one parallel region.
-
-    ``SA`` empty: one evaluation, dQ of Q0 into ``out``, the step-limit maxima into ``lim``; 0, or 1 if a
-    cell is invalid (then dQ is not computed).  Else the SSP step ``Q_{s+1} = SA[s] Q0 + SBB[s] (Q_s + dt
-    R(Q_s))`` (``first``: ``dQ0 = R(Q0)`` given) into ``out``; 0, or 1: let the stage loop redo it
-    (:func:`_step_tail`).  The grid is cut into blocks of rows (y), one per thread: block b computes its
-    rows blk[b] .. blk[b+1] - 1 in its own scratch columns b * S .. (b + 1) * S - 1 of V, X, CG, F, with
-    HALO rows on each side recomputed, and every stage of a step in the same parallel region, HALO more rows
-    on each side per later stage, in its own stage buffers SB[b] (so no block waits for another: at 128^2 a
-    second parallel region per stage costs more than these rows).  ``cs_chi``: compute the
-    Carnahan-Starling chi, g in the kernel (else chi, g hold the closure's at Q0: one evaluation only)."""
-    nx, ny = shape[0], shape[1]
-    par = (alpha, gamma, beta, transfer, phi_max, klen)
-    nst = SA.shape[0]
-    ns = max(nst, 1)
+def _central3_py(Q, chi, g, shape, dx, alpha, gamma, beta, transfer, cooling, phi_max, has_zu, cs_chi, V, X, CG, F, dQ, bad, lim, blk, klen):
+    """The 3D central right-hand side (as :func:`_central2_py`; the blocks are ranges of z-planes)."""
+    nx, ny, nz = shape[0], shape[1], shape[2]
+    L = nx + 2 * XPAD
+    H = HALO
+    ih0, ih1, ih2 = 1.0 / dx[0], 1.0 / dx[1], 1.0 / dx[2]
+    i2h0, i2h1, i2h2 = 1.0 / (2.0 * dx[0]), 1.0 / (2.0 * dx[1]), 1.0 / (2.0 * dx[2])
     nb = blk.shape[0] - 1
     S = V.shape[1] // nb
     for b in prange(nb):
-        j0 = blk[b]
-        j1 = blk[b + 1]
-        ob = b * S + XPAD
-        ibase = 0
-        iW = ny
-        for s in range(ns):
-            o0, o1 = _stage_range(j0, j1, HALO * (nst - 1 - s) if nst > 0 else 0, ny)
-            last = s == ns - 1
-            Qin = Q0 if s == 0 else SB[b, (s - 1) % 2]
-            Qo = out if last else SB[b, s % 2]
-            obase = 0 if last else o0
-            oW = ny if last else o1 - o0
-            a = SA[s] if nst > 0 else 0.0
-            bb = SBB[s] if nst > 0 else 1.0
-            bad[b, s] = _block2(s, nst, first, (j0, j1, o0, o1, ibase, iW, obase, oW), Q0, dQ0, Qin, Qo, (a, bb, dt), chi, g,
-                                nx, ny, dx, par, cooling, has_zu, cs_chi, V, X, CG, F, rows, ob)
-            ibase = obase
-            iW = oW
-    if nst == 0:
-        for b in range(nb):
-            if bad[b, 0]:
-                return 1
-        limits(V, shape, dx, blk, lim)
-        return 0
-    return _step_tail(nst, nb, ny, bad, rows, crit, phi_max, rates)
-
-
-def _central3_py(Q0, dQ0, first, chi, g, shape, dx, alpha, gamma, beta, transfer, cooling, phi_max, has_zu, cs_chi,
-                 V, X, CG, F, SB, SA, SBB, dt, out, bad, rows, lim, crit, rates, blk, klen):
-    """The 3D central right-hand side or SSP step (as :func:`_central2_py`; the blocks are ranges of
-    z-planes), one parallel region per stage, the stages through the whole-grid buffers SB[0], SB[1] (a
-    64^2 plane is heavy: recomputing HALO planes per later stage would cost more than the regions)."""
-    nx, ny, nz = shape[0], shape[1], shape[2]
-    par = (alpha, gamma, beta, transfer, phi_max, klen)
-    nst = SA.shape[0]
-    ns = max(nst, 1)
-    nb = blk.shape[0] - 1
-    S = V.shape[1] // nb
-    for s in range(ns):
-        Qin = Q0 if s == 0 else SB[0, (s - 1) % 2]
-        Qo = out if s == ns - 1 else SB[0, s % 2]
-        a = SA[s] if nst > 0 else 0.0
-        bb = SBB[s] if nst > 0 else 1.0
-        for b in prange(nb):
-            j0 = blk[b]
-            j1 = blk[b + 1]
-            o0, o1 = _stage_range(j0, j1, 0, nz)
-            bad[b, s] = _block3(s, nst, first, (j0, j1, o0, o1, 0, nz, 0, nz), Q0, dQ0, Qin, Qo, (a, bb, dt), chi, g,
-                                nx, ny, nz, dx, par, cooling, has_zu, cs_chi, V, X, CG, F, rows, b * S + XPAD)
-    if nst == 0:
-        for b in range(nb):
-            if bad[b, 0]:
-                return 1
-        limits(V, shape, dx, blk, lim)
-        return 0
-    return _step_tail(nst, nb, nz, bad, rows, crit, phi_max, rates)
+        k0 = blk[b]
+        mp = blk[b + 1] - k0 + 2 * H  # local planes: lp <-> global plane (k0 - H + lp) mod nz; local row lp * ny + j
+        ob = b * S + XPAD  # block b's scratch: columns b * S .. (b + 1) * S - 1 of V, X, CG, F
+        flag = 0
+        # the passes as a pipeline over the planes (as in _central2_py)
+        for t in range(mp + 1):
+            if t < mp:
+                lp = t
+                for j in range(ny):
+                    lr = lp * ny + j
+                    qb = _u((((k0 - H + lp) % nz) * ny + j) * nx)
+                    rb = _u(lr * L + ob)
+                    _chi_row(qb, rb, nx, Q, chi, g, X, cs_chi)
+                    for i in range(nx):
+                        q = qb + _u(i)
+                        c = rb + _u(i)
+                        n, T, bad_c = _prim(q, c, 3, Q, V, phi_max)
+                        flag |= bad_c
+                        _store(c, V, n, T, X[1, c] * transfer, cap(n, T, arith(n, T, alpha, X[0, c], X[1, c], transfer), klen))
+                    if has_zu:
+                        for i in range(nx):
+                            q = qb + _u(i)
+                            c = rb + _u(i)
+                            V[_VZU, c] = zeta_u(Q[0, q], V[_VT, c], alpha, X[0, c], X[1, c], transfer)
+                    _ghosts(rb, nx, V, NV, 2, 2)
+            lp = t - 1
+            if lp >= 1 and lp <= mp - 2:
+                for j in range(ny):
+                    rb = _u((lp * ny + j) * L + ob)
+                    _row_cg(3, rb, _u((lp * ny + (j + 1) % ny) * L + ob), _u((lp * ny + (j + ny - 1) % ny) * L + ob),
+                            _u(((lp + 1) * ny + j) * L + ob), _u(((lp - 1) * ny + j) * L + ob), nx, V, CG, i2h0, i2h1, i2h2)
+            lp = t - 2
+            if lp >= H - 1 and lp <= mp - H - 1:
+                for j in range(ny):
+                    rb = _u((lp * ny + j) * L + ob)
+                    if lp >= H:
+                        _row_faces(0, 3, rb, rb, rb, rb, nx, V, CG, F, ih0, i2h0, beta * dx[0], beta, cooling)
+                        _row_faces(1, 3, rb, _u((lp * ny + (j + 1) % ny) * L + ob), _u((lp * ny + (j + ny - 1) % ny) * L + ob),
+                                   _u((lp * ny + (j + 2) % ny) * L + ob), nx, V, CG, F, ih1, i2h1, beta * dx[1], beta, cooling)
+                    _row_faces(2, 3, rb, _u(((lp + 1) * ny + j) * L + ob), _u(((lp - 1) * ny + j) * L + ob),
+                               _u(((lp + 2) * ny + j) * L + ob), nx, V, CG, F, ih2, i2h2, beta * dx[2], beta, cooling)
+            lp = t - 3
+            if lp >= H and lp <= mp - H - 1:
+                for j in range(ny):
+                    _row_update(3, _u(((k0 - H + lp) * ny + j) * nx), _u((lp * ny + j) * L + ob),
+                                _u((lp * ny + (j + ny - 1) % ny) * L + ob), _u(((lp - 1) * ny + j) * L + ob), nx, Q, V, CG, F,
+                                ih0, ih1, ih2, gamma, cooling, has_zu, dQ)
+        bad[b] = flag
+    if bad.max() > 0:
+        return 1
+    limits(V, shape, dx, blk, lim)
+    return 0
 
 
 @njit(cache=True, fastmath=True, error_model="numpy")
@@ -864,7 +618,6 @@ def limits(V, shape, dx, blk, lim):
     lim[4] = md
 
 
-
 _OPTS = dict(parallel=True, error_model="numpy")
 #: the central kernels also allow reciprocals (``arcp``: ``x / y`` -> ``x * (1 / y)``, a loop-invariant
 #: ``1 / y`` hoisted; no flag that assumes finite values): 12 % off an evaluation at 128^2, and equal to
@@ -876,26 +629,22 @@ central2 = njit(cache=True, **_OPTS_CENTRAL)(_central2_py)
 central3 = njit(cache=True, **_OPTS_CENTRAL)(_central3_py)
 
 
-def _bind(py, arith_jit, zeta_u_jit, name, cap_jit=no_cap, extra=None):
+def _bind(py, arith_jit, zeta_u_jit, name, cap_jit=no_cap):
     glb = dict(py.__globals__)
     glb["arith"] = arith_jit
     glb["zeta_u"] = zeta_u_jit
     glb["cap"] = cap_jit
-    glb.update(extra or {})
     return types.FunctionType(py.__code__, glb, name, py.__defaults__, py.__closure__)
 
 
 def rhs_for(arith_jit, zeta_u_jit=None, knudsen=False):
     """``(generic, central 2D, central 3D)`` right-hand sides bound to other jitted coefficient functions, or
-    with the Knudsen cap (``knudsen``: :func:`capped`) (compiled, not cached).  The central kernels' inlined
-    block functions call the coefficient functions, so they are bound first and the kernels bound to them."""
+    with the Knudsen cap (``knudsen``: :func:`capped`) (compiled, not cached)."""
     zeta_u_jit = zeta_u_jit or no_zeta_u
     if arith_jit is arith and zeta_u_jit is zeta_u and not knudsen:
         return rhs, central2, central3
     cap_jit = capped if knudsen else no_cap
-    blocks = {name: njit(inline="always")(_bind(py, arith_jit, zeta_u_jit, py.__name__ + "_bound", cap_jit))
-              for name, py in (("_block2", _block2_py), ("_block3", _block3_py))}
-    return tuple(njit(**opts)(_bind(py, arith_jit, zeta_u_jit, py.__name__ + "_bound", cap_jit, blocks))
+    return tuple(njit(**opts)(_bind(py, arith_jit, zeta_u_jit, py.__name__ + "_bound", cap_jit))
                  for py, opts in ((_rhs_py, _OPTS), (_central2_py, _OPTS_CENTRAL), (_central3_py, _OPTS_CENTRAL)))
 
 

@@ -6,9 +6,8 @@ The same semi-discrete equations, faces, Rhie-Chow mass flux, convection options
 cells instead of whole-array numpy expressions.  Two kernels (``solver/_kernels_nb.py``):
 
 * the **specialised central kernels** ``central2`` / ``central3``: a 2D or 3D grid that carries every
-  resolved velocity component, central convection (the cluster scenes); one evaluation, or a whole
-  SSP step (:meth:`CompiledModel.ssp_step`).  One parallel region per evaluation (2D: per whole
-  step): blocks of planes along the last axis (y in 2D, z in 3D), one per thread (:meth:`CompiledModel._blocks`),
+  resolved velocity component, central convection (the cluster scenes).  One parallel region per
+  evaluation: blocks of planes along the last axis (y in 2D, z in 3D), one per thread (:meth:`CompiledModel._blocks`),
   each computing its planes of dQ in its own scratch with two halo planes on each side recomputed;
   inside a block, passes over x-rows (chi and g of the Carnahan-Starling closure, primitives,
   validity, coefficients and sound speed; velocity gradients; every face flux once, from one inlined
@@ -38,16 +37,9 @@ a stage it flags goes to the limiter's numpy test and fallback as before.
 ``numerics.kernel``: ``"auto"`` (default: numba if it can be imported, else numpy), ``"numba"``
 (an error if numba is missing), ``"numpy"``.  The explicit schemes only: the FiPy IMEX path
 (``time_scheme = "fipy_*"``) reads the numpy coefficient objects and keeps the numpy model.
-Threads: numba's default (all cores; ``NUMBA_NUM_THREADS`` caps them), one block per thread, one block on
-the calling thread below :data:`MIN_BLOCK_CELLS` cells per block; OpenMP waits passively
-(``OMP_WAIT_POLICY=PASSIVE`` unless it or ``GOMP_SPINCOUNT`` is set): on a machine shared with other
-jobs, spinning threads made the threaded kernel 10x slower than one thread.
-
-The whole SSP step (:meth:`CompiledModel.ssp_step`, called first by ``Simulation._ssp_step``): the
-central kernels with the stage coefficients given compute every stage, its update and its scan in one
-call (2D: one parallel region per step, each block recomputing HALO more rows per later stage; 3D: one
-region per stage); a step the positivity check must see, or an invalid state, is declined and redone
-by the stage loop (bit for bit the same arithmetic).
+Threads: numba's default (all cores; ``NUMBA_NUM_THREADS`` caps them); OpenMP waits passively
+(``OMP_WAIT_POLICY=PASSIVE`` unless set): on a machine shared with other jobs, spinning threads made
+the threaded kernel 10x slower than one thread.
 """
 from __future__ import annotations
 
@@ -70,10 +62,8 @@ def _import_numba():
     global _numba, _import_error
     if _numba is None and _import_error is None:
         # OpenMP threads that spin at barriers are 10x slower than one thread when another job holds
-        # a core (measured, benchmarks/bench_hydro.py); passive waiting costs a wake-up per parallel region
-        # (70-145 us on the 2-core VM): a user's GOMP_SPINCOUNT (bounded spinning, GNU OpenMP) is left to act
-        if "GOMP_SPINCOUNT" not in os.environ:
-            os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
+        # a core (measured, benchmarks/bench_hydro.py); passive waiting costs little on an idle machine
+        os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
         try:
             import numba
 
@@ -144,20 +134,6 @@ class CompiledCheck:
 
 
 _BOUND: dict = {}
-
-
-def _positivity_eps():
-    from .positivity import EPS
-
-    return EPS
-
-#: The most stages of an SSP step the compiled step takes (ssprk3)
-MAX_STAGES = 3
-#: The fewest cells per block (one block per thread) of the central kernels: a smaller grid runs as one block
-#: on one thread.  Waking a passively waiting OpenMP thread costs 70-145 us per parallel region on the 2-core
-#: VM (measured: docs/numerics.md, speed), about the one-thread work of a 32^2 step; at 64^2 two
-#: blocks would save at most ~0.15 ms of a 0.3 ms step and pay the wake-up and 8 recomputed rows each.
-MIN_BLOCK_CELLS = 4096
 _CONV = {"central": 0, "upwind": 1, "muscl": 2}
 
 
@@ -181,7 +157,6 @@ class CompiledModel(Model):
         self._lim = np.zeros(5)
         self._stats = np.zeros(5)
         self._scanned = None  # the last combine output, which self._stats describe
-        self._stepped = None  # the last ssp_step result (validated in the call)
         # the specialised kernel: a 2D/3D grid carrying every resolved velocity component, central convection
         self._central = None
         if d in (2, 3) and tuple(self.comps) == tuple(range(d)) and self._conv == 0 and box.shape[0] >= 2:
@@ -192,41 +167,29 @@ class CompiledModel(Model):
             # the default closure's chi and g are computed in the kernel
             self._cs_chi = self.closure.kind is ContactClosure.CARNAHAN_STARLING
             self._chi = self._g = np.zeros(1)
-        self._none1, self._none2 = np.zeros(0), np.zeros((1, 1))
-        self._stage_coef = {}
-        self._crit = np.zeros(3)
-        self._rates = np.zeros(MAX_STAGES)
         self._W = np.empty((nw, N))
         self._U = np.empty((max(nc, 1), N))
         self._CG = np.empty((max(d * nc, 1), N))
         self._F = np.empty((self.nvar, N))
 
-    def _blocks(self, nt=None):
-        """The central kernel's blocks for numba's current thread count: ``(bounds, V, X, CG, F, SB, bad, rows)``.
+    def _blocks(self):
+        """The central kernel's blocks for numba's current thread count: ``(bounds, V, X, CG, F, bad)``.
 
         The blocked axis is the last one (y in 2D, z in 3D); one block per thread, each with its own
         scratch rows (its planes and the kernel's HALO planes on each side, x-rows padded with periodic
-        ghosts; in 2D, HALO more planes on each side per later stage of a fused SSP step, up to
-        :data:`MAX_STAGES`).  SB: the stage buffers (2D: two per block over its first stage's planes; 3D:
-        two whole grids)."""
-        nt = _numba.get_num_threads() if nt is None else nt
-        nb = max(1, min(nt, int(self._shape[-1]) // 2, self.box.ncells // max(MIN_BLOCK_CELLS, 1)))
+        ghosts)."""
+        nb = max(1, min(_numba.get_num_threads(), int(self._shape[-1]) // 2))
         got = self._scratch.get(nb)
         if got is None:
             d = self.box.dimension
             planes = int(self._shape[-1])
             per = int(self._shape[1]) if d == 3 else 1  # x-rows per plane
-            nx = int(self._shape[0])
             bounds = np.array([planes * b // nb for b in range(nb + 1)], dtype=np.int64)
-            own = int(np.max(np.diff(bounds)))
-            ext = self._halo * (MAX_STAGES - 1) if d == 2 else 0  # the fused 2D step's extra planes per side
-            out_planes = min(own + 2 * ext, planes)
-            rows = (out_planes + 2 * self._halo) * per
-            L = nx + 2 * self._xpad
+            rows = (int(np.max(np.diff(bounds))) + 2 * self._halo) * per
+            L = int(self._shape[0]) + 2 * self._xpad
             S = rows * L  # the columns of each block
-            SB = (np.zeros((nb, 2, self.nvar, out_planes * nx)) if d == 2 else np.zeros((1, 2, self.nvar, self.box.ncells)))
             got = (bounds, np.zeros((self._nv, nb * S)), np.zeros((2, nb * S)), np.zeros((d * d, nb * S)),
-                   np.zeros((d * (d + 2), nb * S)), SB, np.zeros((nb, MAX_STAGES), np.uint8), np.zeros((MAX_STAGES, planes, 7)))
+                   np.zeros((d * (d + 2), nb * S)), np.zeros(nb, np.uint8))
             self._scratch[nb] = got
         return got
 
@@ -237,23 +200,6 @@ class CompiledModel(Model):
             g = np.ascontiguousarray(self.closure.dlnchi_dlnphi(phi), dtype=float)
         return chi, g
 
-    def _call_central(self, Q0, dQ0, first, chi, g, SA, SB_, dt, out, crit, rates):
-        nt = _numba.get_num_threads()
-        blk, V, X, CG, F, SB, bad, rows = self._blocks(nt)
-        if len(blk) == 2 and nt > 1:  # one block: run it on this thread (no other thread to wake)
-            _numba.set_num_threads(1)
-            try:
-                return self._call_blocks(Q0, dQ0, first, chi, g, SA, SB_, dt, out, crit, rates, blk, V, X, CG, F, SB, bad, rows)
-            finally:
-                _numba.set_num_threads(nt)
-        return self._call_blocks(Q0, dQ0, first, chi, g, SA, SB_, dt, out, crit, rates, blk, V, X, CG, F, SB, bad, rows)
-
-    def _call_blocks(self, Q0, dQ0, first, chi, g, SA, SB_, dt, out, crit, rates, blk, V, X, CG, F, SB, bad, rows):
-        return self._central(Q0, dQ0, first, chi, g, self._shape, self._dx, float(self.alpha), float(self.gamma),
-                             float(self.rhie_chow), 1.0 if self.transfer else 0.0, bool(self.cooling), self._phi_max,
-                             self._has_zu, self._cs_chi, V, X, CG, F, SB, SA, SB_, float(dt), out, bad, rows, self._lim, crit,
-                             rates, blk, float(self.knudsen_length))
-
     def rhs(self, Q):
         """``(dQ/dt, mean collision rate per particle)`` at Q (validated), as :meth:`Model.rhs`."""
         Q = np.ascontiguousarray(Q, dtype=float)
@@ -263,7 +209,10 @@ class CompiledModel(Model):
                 chi, g = self._chi, self._g
             else:
                 chi, g = self._chi_g(Q[0])
-            flag = self._call_central(Q, self._none2, False, chi, g, self._none1, self._none1, 0.0, dQ, self._none1, self._none1)
+            blk, V, X, CG, F, bad = self._blocks()
+            flag = self._central(Q, chi, g, self._shape, self._dx, float(self.alpha), float(self.gamma), float(self.rhie_chow),
+                                 1.0 if self.transfer else 0.0, bool(self.cooling), self._phi_max, self._has_zu, self._cs_chi,
+                                 V, X, CG, F, dQ, bad, self._lim, blk, float(self.knudsen_length))
         else:
             chi, g = self._chi_g(Q[0])
             flag = self._rhs(Q, chi, g, self._plus, self._minus, self._dx, self._comps, float(self.alpha), float(self.gamma),
@@ -278,51 +227,10 @@ class CompiledModel(Model):
         self.last_check = CompiledCheck(self, Q, lim)
         return dQ, rate
 
-    def ssp_step(self, Q0, dt, stages, first=None, limiter=None):
-        """One whole SSP Runge-Kutta step ``Q_{s+1} = a_s Q0 + b_s (Q_s + dt R(Q_s))`` in one compiled call (the
-        central kernels with the Carnahan-Starling closure; 2D: one parallel region): ``(Q, collisions per
-        particle)``, or None where the stage loop of ``Simulation._ssp_step`` must do it (another kernel or
-        closure; an invalid stage input; with ``limiter``, a stage its check would look at, from the scan
-        :meth:`untroubled` reads; a result that fails :meth:`validate`).  The stage loop then redoes the step
-        from Q0: the same arithmetic, so its result is this one bit for bit wherever this one is returned.
-
-        ``first``: ``rhs(Q0)`` if already evaluated (the run loop's, for the step limits)."""
-        if self._central is None or not self._cs_chi or not 0 < len(stages) <= MAX_STAGES:
-            return None
-        key = tuple(stages)
-        coef = self._stage_coef.get(key)
-        if coef is None:
-            coef = self._stage_coef[key] = (np.array([a for a, _ in stages], float), np.array([b for _, b in stages], float))
-        crit = self._crit
-        if limiter is not None:
-            crit[0], crit[1], crit[2] = 1.0, limiter.n_floor, _positivity_eps()
-        else:
-            crit[0] = 0.0
-        Q0 = np.ascontiguousarray(Q0, dtype=float)
-        out = np.empty_like(Q0)
-        rates = self._rates
-        if first is not None:
-            dQ0 = np.ascontiguousarray(first[0], dtype=float)
-        flag = self._call_central(Q0, dQ0 if first is not None else self._none2, first is not None, self._chi, self._g,
-                                  coef[0], coef[1], dt, out, crit, rates)
-        if flag:
-            return None
-        self._stepped = out  # validated by the call (the criteria of validate's scan test)
-        cpn = self.transport.collisions_per_nu
-        cstage = 0.0
-        for i, (_a, b) in enumerate(stages):
-            rate = first[1] if (i == 0 and first is not None) else cpn * float(rates[i])
-            cstage = b * (cstage + dt * rate)  # the collision clock of Simulation._ssp_step
-        return out, cstage
-
     def validate(self, Q) -> None:
         """Raise :class:`StateError` if Q is invalid (compiled test; the message from :meth:`Model.check`).
 
-        The last stage computed by :meth:`combine` is judged from its scan, and the last result of
-        :meth:`ssp_step` was judged by it, without another pass."""
-        if Q is self._stepped:  # once: the run loop validates a step's result right after it
-            self._stepped = None
-            return
+        The last stage computed by :meth:`combine` is judged from its scan, without another pass."""
         if Q is self._scanned:
             se, sn, mn, mx, me = self._stats
             if math.isfinite(se + sn) and mn > 0.0 and me > 0.0 and (math.pi / 6.0) * mx <= self._phi_max:

@@ -345,10 +345,6 @@ class Simulation:
         stage goes through :class:`granhydro.solver.positivity.PositivityLimiter` (a stage it cannot
         repair splits the step in two halves, up to ``positivity.MAX_SPLITS`` deep)."""
         model, lim = self.model, self.limiter
-        if rhs is None and depth == 0 and hasattr(type(model), "ssp_step"):  # the compiled model (not a wrapper of it): the whole step in one call
-            got = model.ssp_step(Q0, dt, self.stages, first, lim)
-            if got is not None:
-                return got  # else (a stage the limiter must look at, an invalid state, ...) the stage loop redoes it
         rhs = rhs or model.rhs  # numerics.diffusion = "sts": the hyperbolic part (granhydro.solver.sts)
         combine = getattr(model, "combine", None) or _combine  # the compiled model fuses the stage update
         Q, cstage = Q0, 0.0

@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 
@@ -84,21 +85,21 @@ class HCS:
     def n(self) -> float:
         return float(n_from_phi(self.phi))
 
-    @property
+    @cached_property  # a constant of the frozen state: the run loop's clock reads it every step
     def zeta_star(self) -> float:
         return zeta_star(self.alpha, self.transport)
 
-    @property
+    @cached_property  # a constant of the frozen state: the run loop's clock reads it every step
     def zeta0(self) -> float:
         """Cooling rate at t = 0."""
         return float(zeta(self.n, self.T0, self.alpha, self.closure, self.transport))
 
-    @property
+    @cached_property  # a constant of the frozen state: the run loop's clock reads it every step
     def nu0(self) -> float:
         """Collision frequency nu at t = 0."""
         return float(nu(self.n, self.T0, self.closure, self.transport))
 
-    @property
+    @cached_property  # a constant of the frozen state: the run loop's clock reads it every step
     def t0(self) -> float:
         """Haff time ``t0 = 2 / zeta(T0)`` (infinite for alpha = 1)."""
         z = self.zeta0

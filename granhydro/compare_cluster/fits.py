@@ -116,6 +116,26 @@ def common_grid(runs, s, log: bool = True):
     return np.array(out)
 
 
+def _log_mean_fit(s, Y, ok, power: int, s_from: float, s_to: float, what: str, more: str) -> GrowthFit:
+    """The least-squares slope of ``ln <Y>`` (replica mean) over the samples ``ok``, divided by ``power``, with its
+    jackknife error over the replicas (the fit both :func:`fit_mean_growth` and :func:`fit_mean_response` make)."""
+    R = Y.shape[0]
+    npts = int(np.count_nonzero(ok))
+    if npts < 3:
+        raise ValueError(f"fit window s = [{s_from:.4g}, {s_to:.4g}] holds {npts} {what}; need at least 3 "
+                         f"(a longer run, a denser output.snapshot_interval, or {more})")
+    ss = s[ok]
+
+    def one(Ys):
+        r, lnA = np.polyfit(ss, np.log(Ys.mean(axis=0)), 1)
+        return float(r) / power, math.exp(lnA)
+
+    lam, A = one(Y[:, ok])
+    jk = tuple(one(np.delete(Y[:, ok], r, axis=0))[0] for r in range(R)) if R >= 3 else ()
+    se = float(math.sqrt((R - 1) / R * np.sum((np.array(jk) - np.mean(jk)) ** 2))) if jk else math.nan
+    return GrowthFit(lam, se, A, float(ss[0]), float(ss[-1]), npts, R, jk, power=power)
+
+
 def fit_mean_growth(s, E, s_from: float, s_to: float) -> GrowthFit:
     """Amplitude rate ``lambda`` of the replica mean of ``E`` (``(R, len(s))``, common times ``s``): the
     least-squares slope of ``ln <E>`` over ``s_from <= s <= s_to``, halved; error: jackknife over replicas.
@@ -126,22 +146,8 @@ def fit_mean_growth(s, E, s_from: float, s_to: float) -> GrowthFit:
     """
     s = np.asarray(s, dtype=float)
     E = np.atleast_2d(np.asarray(E, dtype=float))
-    R = E.shape[0]
     ok = (s >= s_from) & (s <= s_to) & np.all(np.isfinite(E), axis=0) & np.all(E > 0, axis=0)
-    npts = int(np.count_nonzero(ok))
-    if npts < 3:
-        raise ValueError(f"fit window s = [{s_from:.4g}, {s_to:.4g}] holds {npts} samples; need at least 3 "
-                         "(a longer run, a denser output.snapshot_interval, or more particles)")
-    ss = s[ok]
-
-    def one(Es):
-        r, lnA = np.polyfit(ss, np.log(Es.mean(axis=0)), 1)
-        return 0.5 * float(r), math.exp(lnA)
-
-    lam, A = one(E[:, ok])
-    jk = tuple(one(np.delete(E[:, ok], r, axis=0))[0] for r in range(R)) if R >= 3 else ()
-    se = float(math.sqrt((R - 1) / R * np.sum((np.array(jk) - np.mean(jk)) ** 2))) if jk else math.nan
-    return GrowthFit(float(lam), se, A, float(ss[0]), float(ss[-1]), npts, R, jk)
+    return _log_mean_fit(s, E, ok, 2, s_from, s_to, "samples", "more particles")
 
 
 def fit_mean_response(s, X, s_from: float, s_to: float) -> GrowthFit:
@@ -165,20 +171,7 @@ def fit_mean_response(s, X, s_from: float, s_to: float) -> GrowthFit:
     ok = (s >= s_from) & (s <= s_to) & np.all(np.isfinite(X), axis=0) & (tot > 0)
     if R >= 3:
         ok &= np.all(tot[None, :] - X > 0, axis=0)
-    npts = int(np.count_nonzero(ok))
-    if npts < 3:
-        raise ValueError(f"fit window s = [{s_from:.4g}, {s_to:.4g}] holds {npts} samples with a positive response; "
-                         "need at least 3 (a longer run, a denser output.snapshot_interval, or more replicas)")
-    ss = s[ok]
-
-    def one(Xs):
-        r, lnA = np.polyfit(ss, np.log(Xs.mean(axis=0)), 1)
-        return float(r), math.exp(lnA)
-
-    lam, A = one(X[:, ok])
-    jk = tuple(one(np.delete(X[:, ok], r, axis=0))[0] for r in range(R)) if R >= 3 else ()
-    se = float(math.sqrt((R - 1) / R * np.sum((np.array(jk) - np.mean(jk)) ** 2))) if jk else math.nan
-    return GrowthFit(lam, se, A, float(ss[0]), float(ss[-1]), npts, R, jk, power=1)
+    return _log_mean_fit(s, X, ok, 1, s_from, s_to, "samples with a positive response", "more replicas")
 
 
 def paired_jackknife(a: GrowthFit, b: GrowthFit) -> tuple[float, float]:

@@ -133,15 +133,23 @@ class PositivityLimiter:
         return dQ
 
     # --- one stage -----------------------------------------------------------------------------
-    def stage(self, combine, Q0, Q, dQ, a, b, dt, Qs):
-        """``(stage, ok)``: ``Qs`` (computed from ``dQ = R(Q)``) or its limited version; ok False: split the step."""
-        quick = getattr(self.model, "untroubled", None)  # the compiled model's scan of the stage (no numpy pass)
+    def _stage_troubled(self, Qs):
+        """The troubled cells of the stage ``Qs`` (counted in ``limited_cells``), or None if it has none (the
+        compiled model's scan of the stage first, when it has one: no numpy pass)."""
+        quick = getattr(self.model, "untroubled", None)
         if quick is not None and quick(Qs, self.n_floor, EPS):
-            return Qs, True
+            return None
         bad = self.troubled(Qs)
         if not bad.any():
-            return Qs, True
+            return None
         self.limited_cells += int(bad.sum())
+        return bad
+
+    def stage(self, combine, Q0, Q, dQ, a, b, dt, Qs):
+        """``(stage, ok)``: ``Qs`` (computed from ``dQ = R(Q)``) or its limited version; ok False: split the step."""
+        bad = self._stage_troubled(Qs)
+        if bad is None:
+            return Qs, True
         cells = bad
         for _ in range(MAX_WIDEN):
             fix = self.correction(Q, cells)
@@ -257,13 +265,9 @@ class CompiledPositivityLimiter(PositivityLimiter):
     def stage(self, combine, Q0, Q, dQ, a, b, dt, Qs):
         """As :meth:`PositivityLimiter.stage`, with the limited stage recomputed on the blended cells only
         (``combine`` is the SSP stage ``a Q0 + b (Q + dt dQ)``, so every other cell keeps its value in ``Qs``)."""
-        quick = getattr(self.model, "untroubled", None)
-        if quick is not None and quick(Qs, self.n_floor, EPS):
+        bad = self._stage_troubled(Qs)
+        if bad is None:
             return Qs, True
-        bad = self.troubled(Qs)
-        if not bad.any():
-            return Qs, True
-        self.limited_cells += int(bad.sum())
         Q0, Q, dQ = (np.ascontiguousarray(x, dtype=float) for x in (Q0, Q, dQ))
         base = np.ascontiguousarray(Qs, dtype=float)
         out = np.empty_like(base)

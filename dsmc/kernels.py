@@ -135,15 +135,22 @@ def _poisson(s, lam):
 
 
 @njit(inline="always")
-def _direction(s, w):
-    """A unit vector uniform on the sphere into ``w`` (Marsaglia 1972: no trigonometry)."""
+def _marsaglia(s):
+    """``(a, b, q, r)``: a point uniform in the unit disc (``q = a^2 + b^2 < 1``) and ``r = 2 sqrt(1 - q)``; then
+    ``(a r, b r, 1 - 2 q)`` is a unit vector uniform on the sphere (Marsaglia 1972: no trigonometry)."""
     while True:
         a = 2.0 * _uniform(s) - 1.0
         b = 2.0 * _uniform(s) - 1.0
         q = a * a + b * b
         if q < 1.0:
             break
-    r = 2.0 * math.sqrt(1.0 - q)
+    return a, b, q, 2.0 * math.sqrt(1.0 - q)
+
+
+@njit(inline="always")
+def _direction(s, w):
+    """A unit vector uniform on the sphere into ``w`` (:func:`_marsaglia`)."""
+    a, b, q, r = _marsaglia(s)
     w[0] = a * r
     w[1] = b * r
     w[2] = 1.0 - 2.0 * q
@@ -185,6 +192,18 @@ def _cell1(xa, inv, n):
     elif i >= n:
         i -= n
     return i
+
+
+@njit(inline="always")
+def _cell_at(x, i, f, w0, w1, w2, inv_dx, shape, d):
+    """The flat collision cell (x fastest) of the point ``x_i - f w`` in ``d`` periodic dimensions (the first ``d``
+    components of ``w`` used; ``f |w|`` less than a box length; ``f = 1``: the contact point, ``0.5``: the midpoint)."""
+    c = _cell1(x[0, i] - f * w0, inv_dx[0], shape[0])
+    if d > 1:
+        c += shape[0] * _cell1(x[1, i] - f * w1, inv_dx[1], shape[1])
+        if d > 2:
+            c += shape[0] * shape[1] * _cell1(x[2, i] - f * w2, inv_dx[2], shape[2])
+    return c
 
 
 @njit(cache=True, nogil=True)
@@ -504,13 +523,7 @@ def _ntc_block(rs, v, s0, Nc, gc, rate_coef, dt, h, e_coef, rows, col, record, o
         if not (t * t < gg):
             continue
         # contact direction from p(s) ~ g^.s: s = (g^ + w)/|g^ + w|, w uniform on the sphere (Marsaglia)
-        while True:
-            a = 2.0 * _uniform(rs) - 1.0
-            b = 2.0 * _uniform(rs) - 1.0
-            q = a * a + b * b
-            if q < 1.0:
-                break
-        r2 = 2.0 * math.sqrt(1.0 - q)
+        a, b, q, r2 = _marsaglia(rs)
         gn = math.sqrt(gg)
         inv = 1.0 / (gn if gn > 0.0 else 1.0)
         s0_ = g0 * inv + a * r2
@@ -1077,23 +1090,13 @@ def _enskog_cells(rs, v, x, start, count, inv_dx, shape, chi_cell, w_coll, bound
         kn = chi_nb[c]
         for _ in range(m):
             i = s0 + _pick(rs, Nc)
-            while True:
-                a = 2.0 * _uniform(rs) - 1.0
-                b = 2.0 * _uniform(rs) - 1.0
-                q = a * a + b * b
-                if q < 1.0:
-                    break
-            r2 = 2.0 * math.sqrt(1.0 - q)
+            a, b, q, r2 = _marsaglia(rs)
             w0 = a * r2
             w1 = b * r2
             w2 = 1.0 - 2.0 * q
             ub = _uniform(rs) * Bc
             viw = v0[i] * w0 + v1[i] * w1 + v2[i] * w2
-            cp = _cell1(x[0, i] - w0, inv_dx[0], shape[0])
-            if d > 1:
-                cp += shape[0] * _cell1(x[1, i] - w1, inv_dx[1], shape[1])
-                if d > 2:
-                    cp += shape[0] * shape[1] * _cell1(x[2, i] - w2, inv_dx[2], shape[2])
+            cp = _cell_at(x, i, 1.0, w0, w1, w2, inv_dx, shape, d)
             ncp = count[cp]
             if ncp == 0:
                 continue
@@ -1110,11 +1113,7 @@ def _enskog_cells(rs, v, x, start, count, inv_dx, shape, chi_cell, w_coll, bound
             gw = g0 * w0 + g1 * w1 + g2 * w2
             if gw >= 0.0:
                 continue
-            cm = _cell1(x[0, i] - 0.5 * w0, inv_dx[0], shape[0])
-            if d > 1:
-                cm += shape[0] * _cell1(x[1, i] - 0.5 * w1, inv_dx[1], shape[1])
-                if d > 2:
-                    cm += shape[0] * shape[1] * _cell1(x[2, i] - 0.5 * w2, inv_dx[2], shape[2])
+            cm = _cell_at(x, i, 0.5, w0, w1, w2, inv_dx, shape, d)
             rate = chi_cell[cm] * n_cp * (-gw)
             if rate > Bc:
                 viol += 1
@@ -1507,13 +1506,7 @@ def _enskog_local_cells(rs, v, x, start, count, inv_dx, shape, chi_cell, w_coll,
                 a0 = -v0[i] / e
                 a1 = -v1[i] / e
                 a2 = -v2[i] / e
-            while True:
-                ra = 2.0 * _uniform(rs) - 1.0
-                rb = 2.0 * _uniform(rs) - 1.0
-                q = ra * ra + rb * rb
-                if q < 1.0:
-                    break
-            r2 = 2.0 * math.sqrt(1.0 - q)
+            ra, rb, q, r2 = _marsaglia(rs)
             w0 = a0 + ra * r2
             w1 = a1 + rb * r2
             w2 = a2 + 1.0 - 2.0 * q
@@ -1527,11 +1520,7 @@ def _enskog_local_cells(rs, v, x, start, count, inv_dx, shape, chi_cell, w_coll,
             viw = v0[i] * w0 + v1[i] * w1 + v2[i] * w2
             bw = chb * (abs(w0) * m0 + abs(w1) * m1 + abs(w2) * m2 + nbc * max(-viw, 0.0))
             ua = _uniform(rs) * bw
-            cp = _cell1(x[0, i] - w0, inv_dx[0], shape[0])
-            if d > 1:
-                cp += shape[0] * _cell1(x[1, i] - w1, inv_dx[1], shape[1])
-                if d > 2:
-                    cp += shape[0] * shape[1] * _cell1(x[2, i] - w2, inv_dx[2], shape[2])
+            cp = _cell_at(x, i, 1.0, w0, w1, w2, inv_dx, shape, d)
             # the partner cell's own sums (current; one cache line): a tighter bound, tested before its particles
             if not ua < chb * (abs(w0) * Qc[cp, 0] + abs(w1) * Qc[cp, 1] + abs(w2) * Qc[cp, 2]
                                + Qc[cp, 3] * max(-viw, 0.0)):
@@ -1545,11 +1534,7 @@ def _enskog_local_cells(rs, v, x, start, count, inv_dx, shape, chi_cell, w_coll,
                     sraw += e
             if not sraw > 0.0:
                 continue
-            cm = _cell1(x[0, i] - 0.5 * w0, inv_dx[0], shape[0])
-            if d > 1:
-                cm += shape[0] * _cell1(x[1, i] - 0.5 * w1, inv_dx[1], shape[1])
-                if d > 2:
-                    cm += shape[0] * shape[1] * _cell1(x[2, i] - 0.5 * w2, inv_dx[2], shape[2])
+            cm = _cell_at(x, i, 0.5, w0, w1, w2, inv_dx, shape, d)
             chim = chi_cell[cm]
             S = chim * sraw
             if S > bw:

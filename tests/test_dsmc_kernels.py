@@ -21,7 +21,7 @@ import pytest
 
 from dsmc import compiled
 from dsmc.scene_run import SceneDSMC
-from dsmc_cases import dsmc_scene, equilibrium_observables, uniform_case
+from dsmc_cases import assert_refused_step_keeps_state, dsmc_scene, equilibrium_observables, uniform_case
 
 needs_numba = pytest.mark.skipif(not compiled.available(), reason="numba is not importable: the compiled stages are not checked")
 
@@ -277,10 +277,6 @@ def test_cell_stage_collision_count_is_the_exact_pair_rate(K):
 def test_fused_dilute_step_error_keeps_the_state_and_the_run(K):
     """A DSMCError in the fused dilute step (phi beyond the closure) leaves positions, velocities, densities,
     the generator and the clock untouched, and the run then continues bitwise as one that never failed."""
-    import json
-
-    from dsmc.scene_run import DSMCError
-
     sc = dsmc_scene(uniform_case(0.8, 0.01, 60.0, 6, "boltzmann", 2), "particles = 8000\nseed = 4\nsubcells = 2\n")
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
@@ -288,22 +284,7 @@ def test_fused_dilute_step_error_keeps_the_state_and_the_run(K):
     for _ in range(3):
         sim.step()
         ref.step()
-    before = (sim.x.copy(), sim.v.copy(), sim.density.n_bar.copy(), json.dumps(sim.rng.bit_generator.state),
-              sim.step_count, sim.time)
-
-    class Tight:  # a closure whose range ends below the gas's density
-        name, valid_range, phi_max = "tight", "phi < 0.001", 0.001
-
-        def chi(self, phi):
-            return np.ones_like(phi)
-
-    closure, sim.closure = sim.closure, Tight()
-    with pytest.raises(DSMCError, match="exceeds the tight closure's range"):
-        sim.step()
-    assert np.array_equal(sim.x, before[0]) and np.array_equal(sim.v, before[1])
-    assert np.array_equal(sim.density.n_bar, before[2])
-    assert json.dumps(sim.rng.bit_generator.state) == before[3] and (sim.step_count, sim.time) == before[4:]
-    sim.closure = closure
+    assert_refused_step_keeps_state(sim, 0.001)
     sim.step()
     ref.step()
     assert np.array_equal(sim.x, ref.x) and np.array_equal(sim.v, ref.v) and sim.collisions == ref.collisions

@@ -16,6 +16,7 @@ from granhydro.output.checkpoint import list_checkpoints
 
 from dsmc.cli import main
 from dsmc.scene_run import DSMCError, SceneDSMC
+from dsmc_cases import assert_refused_step_keeps_state
 
 CASE = """
 [material]
@@ -164,21 +165,7 @@ def test_error_stop_keeps_the_last_good_state(case, tmp_path, monkeypatch, capsy
     sim = SceneDSMC(load_scene(str(case)))
     for _ in range(3):
         sim.step()
-    before = (sim.x.copy(), sim.v.copy(), sim.density.n_bar.copy(), json.dumps(sim.rng.bit_generator.state),
-              sim.step_count, sim.time)
-
-    class Tight:  # a closure whose range ends below the gas's density
-        name, valid_range, phi_max = "tight", "phi < 0.01", 0.01
-
-        def chi(self, phi):
-            return np.ones_like(phi)
-
-    sim.closure = Tight()
-    with pytest.raises(DSMCError, match="exceeds the tight closure's range"):
-        sim.step()
-    assert np.array_equal(sim.x, before[0]) and np.array_equal(sim.v, before[1])
-    assert np.array_equal(sim.density.n_bar, before[2])
-    assert json.dumps(sim.rng.bit_generator.state) == before[3] and (sim.step_count, sim.time) == before[4:]
+    assert_refused_step_keeps_state(sim, 0.01)
     # the run: exit 1, an "error" checkpoint at the last good step, error.txt
     orig = SceneDSMC.step
 

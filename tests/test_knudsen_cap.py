@@ -20,6 +20,7 @@ from granhydro.scene import SceneError, load_scene
 from granhydro.solver import build
 from granhydro.solver.knudsen import LINEAR_SAFE, capped_transport_set, knudsen_cap
 from granhydro.stability import LinearHCS
+from hydro_steps import steps as _steps
 
 TOL = 1e-12
 
@@ -72,14 +73,6 @@ def test_cap_function_limits_and_identity():
 
 
 ACTIVE = 0.5  # a cap active in the bulk of the small test boxes (D / D_max ~ 1)
-
-
-def _steps(sim, nsteps):
-    for _ in range(nsteps):
-        first = sim.model.rhs(sim.Q)
-        lim = sim.step_limits(cached=sim.model.last_check)
-        sim.advance(min(lim.values()), first=first)
-    return lim
 
 
 @pytest.mark.parametrize("case, overrides", [

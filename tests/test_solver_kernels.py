@@ -18,6 +18,7 @@ from granhydro.closures import get_closure, phi_from_n, transport  # noqa: E402
 from granhydro.scene import SceneError, load_scene  # noqa: E402
 from granhydro.solver import build  # noqa: E402
 from granhydro.solver import kernels  # noqa: E402
+from hydro_steps import steps as _steps  # noqa: E402
 
 TOL = 1e-12
 
@@ -26,14 +27,6 @@ def _pair(case, overrides):
     sims = [build(load_scene(case, overrides + [f"numerics.kernel={k}", "output.progress=false"])) for k in ("numpy", "numba")]
     assert type(sims[0].model).__name__ == "Model" and type(sims[1].model).__name__ == "CompiledModel"
     return sims
-
-
-def _steps(sim, nsteps):
-    for _ in range(nsteps):
-        first = sim.model.rhs(sim.Q)
-        lim = sim.step_limits(cached=sim.model.last_check)
-        sim.advance(min(lim.values()), first=first)
-    return lim
 
 
 def _rel(a, b):

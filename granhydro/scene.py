@@ -400,11 +400,13 @@ class Scene:
         cfg = _section("dsmc", DSMCSettings, self.extensions.get("dsmc", {}))
         d = self.domain.dimension
         if d:
-            ncoll = math.prod(self.domain.shape()) * max(cfg.subcells, 1) ** d  # 0 (auto) respects the floor itself
+            sub = max(cfg.subcells, 1)  # 0 (auto) respects the floor itself, from one collision cell per output cell
+            ncoll = math.prod(self.domain.shape()) * sub ** d
             if cfg.particles < DSMC_MIN_PER_CELL * ncoll:
+                how = f"subcells {sub}^{d}" if cfg.subcells else f"at least {sub}^{d} with subcells = 0 (auto)"
                 raise SceneError(
                     f"dsmc.particles = {cfg.particles} is below the valid minimum {DSMC_MIN_PER_CELL} x collision cells = "
-                    f"{DSMC_MIN_PER_CELL * ncoll} ({math.prod(self.domain.shape())} cells x subcells {cfg.subcells}^{d}): "
+                    f"{DSMC_MIN_PER_CELL * ncoll} ({math.prod(self.domain.shape())} cells x {how}): "
                     f"with fewer than {DSMC_MIN_PER_CELL} particles per collision cell a cell's density is one particle's "
                     "weight (chi out of range) and the cell temperatures are biased; raise dsmc.particles or lower "
                     "domain.cells / dsmc.subcells (docs/accuracy.md)")

@@ -576,6 +576,232 @@ def _central3_py(Q, chi, g, shape, dx, alpha, gamma, beta, transfer, cooling, ph
     return 0
 
 
+# ---------------------------------------------------------------------------------------------
+# the whole SSP step of the 2D central kernel in one parallel region (_step2_py).  At 128^2 an
+# evaluation is ~0.2 ms per thread, and on this kind of machine (OpenMP threads waiting passively) each
+# parallel region costs ~0.1-0.2 ms of thread wake-up (an empty region: 75 us), so the stage loop's three
+# regions per step made two threads no faster than one.  Here every block computes every stage of the
+# step for its own rows and HALO more rows on each side per later stage (from its own copy of the stage
+# inputs: no block waits for another); the passes are those of _central2_py (the same inlined helpers,
+# the same operation order: bit for bit the stage loop's state).
+# The prange body must create no array alias (no ``A = B[i]`` view, no ``A = B if c else C``): numba then
+# marks the gufunc's array arguments noalias, without which LLVM does not vectorise these loops (a
+# whole-step kernel that selected its stage buffers as views ran 2x slower, measured; so does
+# _central2_py's block body compiled as a plain njit function).  The stage buffers are therefore one
+# array SB, addressed by cell offset: slot k of block b holds cells (b * nst + k) * N + cell.
+# ---------------------------------------------------------------------------------------------
+@njit(inline="always")
+def _row_stage(d, qin, q0, qo, rb, rym, rzm, nx, SB, V, CG, F, ih0, ih1, ih2, gamma, cooling, has_zu, a, bb, dt, out):
+    """The SSP stage ``a Q0 + bb (Q + dt dQ)`` of a padded row (rb; rym, rzm: its -y and -z neighbour rows)
+    into out[:, qo ..]: dQ as :func:`_update` (the stage input Q at SB[:, qin ..], Q0 at SB[:, q0 ..]), the
+    stage as :func:`combine` (``a = 0``: ``bb = 1``, the same values)."""
+    nvar = d + 2
+    for i in range(nx):
+        c = rb + _u(i)
+        Mx = c - _u(1)
+        My = rym + _u(i)
+        Mz = rzm + _u(i)
+        for v in range(nvar):
+            r = (0.0 - (F[v, c] - F[v, Mx]) * ih0) - (F[nvar + v, c] - F[nvar + v, My]) * ih1
+            if d == 3:
+                r = r - (F[2 * nvar + v, c] - F[2 * nvar + v, Mz]) * ih2
+            if v == nvar - 1:
+                if cooling:
+                    n = V[_VN, c]
+                    T = V[_VT, c]
+                    r = r - 1.5 * n * V[_VZETA, c] * T
+                    if has_zu:
+                        dv = 0.0
+                        for j in range(d):
+                            dv += CG[j * d + j, c]
+                        r = r - 1.5 * n * T * V[_VZU, c] * dv
+                r = r + 2.0 * gamma * SB[v, qin + _u(i)]
+            elif v > 0:
+                r = r + gamma * SB[v, qin + _u(i)]
+            out[v, qo + _u(i)] = a * SB[v, q0 + _u(i)] + bb * (SB[v, qin + _u(i)] + dt * r)
+
+
+@njit(cache=True, error_model="numpy", fastmath=True)
+def _scan_row2(A, qo, nx):
+    """``(sum e, sum n, min n, max n, min e/n)`` of the 2D cells A[:, qo .. qo + nx - 1] (as :func:`_scan`)."""
+    se = 0.0
+    sn = 0.0
+    mn = np.inf
+    mx = -np.inf
+    me = np.inf
+    for i in range(nx):
+        q = qo + _u(i)
+        n = A[0, q]
+        e = A[3, q] - 0.5 * (A[1, q] * A[1, q] + A[2, q] * A[2, q]) / n
+        se += e
+        sn += n
+        mn = min(mn, n)
+        mx = max(mx, n)
+        me = min(me, e / n)
+    return se, sn, mn, mx, me
+
+
+@njit(cache=True, error_model="numpy", fastmath=True)
+def _rate_row(V, rb, nx):
+    """``(sum n nu, sum n)`` over the padded row of V at rb (the collision rate's sums, as :func:`limits`)."""
+    s = 0.0
+    sn = 0.0
+    for i in range(nx):
+        c = rb + _u(i)
+        s += V[_VN, c] * V[_VNU, c]
+        sn += V[_VN, c]
+    return s, sn
+
+
+def _step2_py(Q0, dQ0, first, chi, g, shape, dx, alpha, gamma, beta, transfer, cooling, phi_max, has_zu, cs_chi,
+              V, X, CG, F, SB, SA, SBB, dt, out, bad, rows, st, blk, klen):
+    """One SSP step ``Q_{s+1} = SA[s] Q0 + SBB[s] (Q_s + dt R(Q_s))`` of the 2D central scheme into ``out``, in
+    one parallel region (``first``: ``dQ0 = R(Q0)`` given, the first stage without an evaluation).
+
+    Block b (rows blk[b] .. blk[b+1] - 1 of out) computes stage s on its rows and HALO (nst - 1 - s) more
+    on each side (all rows if that is as many), its stage inputs in its slots of SB (slot 0: Q0's rows),
+    its fields in its scratch columns of V, X, CG, F (as :func:`_central2_py`).  Per stage and row r of the
+    block's own: ``rows[s, r] = [sum e, sum n, min n, max n, min e/n]`` of the stage output and ``[sum n nu,
+    sum n]`` of its input; after the region ``st[s]`` = those over the rows in order (the same for any
+    block count).  Returns 0, or 1 if a stage input is invalid (then out is garbage: let the stage loop
+    redo the step, which raises the state error)."""
+    nx, ny = shape[0], shape[1]
+    N = nx * ny
+    L = nx + 2 * XPAD
+    H = HALO
+    ih0, ih1 = 1.0 / dx[0], 1.0 / dx[1]
+    i2h0, i2h1 = 1.0 / (2.0 * dx[0]), 1.0 / (2.0 * dx[1])
+    nst = SA.shape[0]
+    nb = blk.shape[0] - 1
+    S = V.shape[1] // nb
+    for b in prange(nb):
+        j0 = blk[b]
+        j1 = blk[b + 1]
+        ob = b * S + XPAD
+        flag = 0
+        bq0 = (b * nst) * N  # slot 0: Q0
+        # Q0's rows that the first stage reads
+        c0 = j0 - H * nst
+        c1 = j1 + H * nst
+        if c1 - c0 >= ny:
+            c0 = 0
+            c1 = ny
+        for r in range(c0, c1):
+            gq = _u(((r % ny) * nx))
+            for v in range(4):
+                for i in range(nx):
+                    SB[v, _u(bq0) + gq + _u(i)] = Q0[v, gq + _u(i)]
+        for s in range(nst):
+            last = s == nst - 1
+            o0 = j0 - H * (nst - 1 - s)
+            o1 = j1 + H * (nst - 1 - s)
+            if o1 - o0 >= ny:
+                o0 = 0
+                o1 = ny
+            a = SA[s]
+            bb = SBB[s]
+            bin_ = (b * nst + s) * N  # the stage input's slot
+            bout = 0 if last else (b * nst + s + 1) * N  # the stage output's (the last: out)
+            if s == 0 and first:
+                for r in range(o0, o1):
+                    gq = _u((r % ny) * nx)
+                    for v in range(4):
+                        for i in range(nx):
+                            q = gq + _u(i)
+                            val = a * SB[v, _u(bq0) + q] + bb * (SB[v, _u(bq0) + q] + dt * dQ0[v, q])
+                            if last:
+                                out[v, q] = val
+                            else:
+                                SB[v, _u(bout) + q] = val
+                    if r >= j0 and r < j1:
+                        if last:
+                            e0, e1, e2, e3, e4 = _scan_row2(out, gq, nx)
+                        else:
+                            e0, e1, e2, e3, e4 = _scan_row2(SB, _u(bout) + gq, nx)
+                        rows[s, r, 0] = e0
+                        rows[s, r, 1] = e1
+                        rows[s, r, 2] = e2
+                        rows[s, r, 3] = e3
+                        rows[s, r, 4] = e4
+                continue
+            m = o1 - o0 + 2 * H  # local rows: lr <-> global row (o0 - H + lr) mod ny
+            for t in range(m + 1):
+                if t < m:
+                    lr = t
+                    rg = o0 - H + lr
+                    qb = _u(bin_ + (rg % ny) * nx)
+                    rb = _u(lr * L + ob)
+                    _chi_row(qb, rb, nx, SB, chi, g, X, cs_chi)
+                    for i in range(nx):
+                        q = qb + _u(i)
+                        c = rb + _u(i)
+                        n, T, bad_c = _prim(q, c, 2, SB, V, phi_max)
+                        flag |= bad_c
+                        _store(c, V, n, T, X[1, c] * transfer, cap(n, T, arith(n, T, alpha, X[0, c], X[1, c], transfer), klen))
+                    if has_zu:
+                        for i in range(nx):
+                            q = qb + _u(i)
+                            c = rb + _u(i)
+                            V[_VZU, c] = zeta_u(SB[0, q], V[_VT, c], alpha, X[0, c], X[1, c], transfer)
+                    _ghosts(rb, nx, V, NV, 2, 2)
+                    if rg >= j0 and rg < j1:
+                        e5, e6 = _rate_row(V, rb, nx)
+                        rows[s, rg, 5] = e5
+                        rows[s, rg, 6] = e6
+                lr = t - 1
+                if lr >= 1 and lr <= m - 2:
+                    _row_cg(2, _u(lr * L + ob), _u((lr + 1) * L + ob), _u((lr - 1) * L + ob), _u(0), _u(0), nx, V, CG, i2h0, i2h1, 0.0)
+                lr = t - 2
+                if lr >= H - 1 and lr <= m - H - 1:
+                    rb = _u(lr * L + ob)
+                    if lr >= H:
+                        _row_faces(0, 2, rb, rb, rb, rb, nx, V, CG, F, ih0, i2h0, beta * dx[0], beta, cooling)
+                    _row_faces(1, 2, rb, _u((lr + 1) * L + ob), _u((lr - 1) * L + ob), _u((lr + 2) * L + ob), nx, V, CG, F,
+                               ih1, i2h1, beta * dx[1], beta, cooling)
+                lr = t - 3
+                if lr >= H and lr <= m - H - 1:
+                    rg = o0 - H + lr
+                    gq = (rg % ny) * nx
+                    rb = _u(lr * L + ob)
+                    if last:
+                        _row_stage(2, _u(bin_ + gq), _u(bq0 + gq), _u(gq), rb, _u((lr - 1) * L + ob), _u(0), nx, SB, V, CG, F,
+                                   ih0, ih1, 0.0, gamma, cooling, has_zu, a, bb, dt, out)
+                    else:
+                        _row_stage(2, _u(bin_ + gq), _u(bq0 + gq), _u(bout + gq), rb, _u((lr - 1) * L + ob), _u(0), nx, SB, V, CG, F,
+                                   ih0, ih1, 0.0, gamma, cooling, has_zu, a, bb, dt, SB)
+                    if rg >= j0 and rg < j1:
+                        if last:
+                            e0, e1, e2, e3, e4 = _scan_row2(out, _u(gq), nx)
+                        else:
+                            e0, e1, e2, e3, e4 = _scan_row2(SB, _u(bout + gq), nx)
+                        rows[s, rg, 0] = e0
+                        rows[s, rg, 1] = e1
+                        rows[s, rg, 2] = e2
+                        rows[s, rg, 3] = e3
+                        rows[s, rg, 4] = e4
+        bad[b] = flag
+    for b in range(nb):
+        if bad[b] > 0:
+            return 1
+    for s in range(nst):
+        st[s, 0] = 0.0
+        st[s, 1] = 0.0
+        st[s, 2] = np.inf
+        st[s, 3] = -np.inf
+        st[s, 4] = np.inf
+        st[s, 5] = 0.0
+        st[s, 6] = 0.0
+        for r in range(ny):
+            st[s, 0] += rows[s, r, 0]
+            st[s, 1] += rows[s, r, 1]
+            st[s, 2] = min(st[s, 2], rows[s, r, 2])
+            st[s, 3] = max(st[s, 3], rows[s, r, 3])
+            st[s, 4] = min(st[s, 4], rows[s, r, 4])
+            st[s, 5] += rows[s, r, 5]
+            st[s, 6] += rows[s, r, 6]
+    return 0
+
+
 @njit(cache=True, fastmath=True, error_model="numpy")
 def limits(V, shape, dx, blk, lim):
     """``lim = [sum n nu, sum n, max nu, max sum_a (c+|U_a|)/dx_a, max D]`` over the real cells of the
@@ -627,6 +853,8 @@ _OPTS_CENTRAL = dict(_OPTS, fastmath={"arcp"})
 rhs = njit(cache=True, **_OPTS)(_rhs_py)
 central2 = njit(cache=True, **_OPTS_CENTRAL)(_central2_py)
 central3 = njit(cache=True, **_OPTS_CENTRAL)(_central3_py)
+#: The whole SSP step of the 2D central scheme in one parallel region (cached on disk).
+step2 = njit(cache=True, **_OPTS_CENTRAL)(_step2_py)
 
 
 def _bind(py, arith_jit, zeta_u_jit, name, cap_jit=no_cap):
@@ -638,14 +866,16 @@ def _bind(py, arith_jit, zeta_u_jit, name, cap_jit=no_cap):
 
 
 def rhs_for(arith_jit, zeta_u_jit=None, knudsen=False):
-    """``(generic, central 2D, central 3D)`` right-hand sides bound to other jitted coefficient functions, or
-    with the Knudsen cap (``knudsen``: :func:`capped`) (compiled, not cached)."""
+    """``(generic, central 2D, central 3D, 2D step)`` right-hand sides and the 2D whole-step kernel bound to other
+    jitted coefficient functions, or with the Knudsen cap (``knudsen``: :func:`capped`) (compiled, not cached,
+    each on its first call)."""
     zeta_u_jit = zeta_u_jit or no_zeta_u
     if arith_jit is arith and zeta_u_jit is zeta_u and not knudsen:
-        return rhs, central2, central3
+        return rhs, central2, central3, step2
     cap_jit = capped if knudsen else no_cap
     return tuple(njit(**opts)(_bind(py, arith_jit, zeta_u_jit, py.__name__ + "_bound", cap_jit))
-                 for py, opts in ((_rhs_py, _OPTS), (_central2_py, _OPTS_CENTRAL), (_central3_py, _OPTS_CENTRAL)))
+                 for py, opts in ((_rhs_py, _OPTS), (_central2_py, _OPTS_CENTRAL), (_central3_py, _OPTS_CENTRAL),
+                                  (_step2_py, _OPTS_CENTRAL)))
 
 
 @njit(cache=True, error_model="numpy")

@@ -94,7 +94,7 @@ def resolve(kernel: str) -> str:
 # the compiled functions (granhydro/solver/_kernels_nb.py, imported on first use)
 # ---------------------------------------------------------------------------------------------
 def build_kernel(transport_set=None, knudsen=False):
-    """The compiled ``(rhs, central2, central3, combine_scan, validate, NW, NV, XPAD, HALO)`` bound to
+    """The compiled ``(rhs, central2, central3, step2, combine_scan, validate, NW, NV, XPAD, HALO)`` bound to
     ``numba.njit(transport_set.arith)`` (and ``numba.njit(transport_set.zeta_u)`` if the set has one).
 
     ``None`` or the default set without the Knudsen cap: the kernels compiled once and cached on disk by numba;
@@ -107,7 +107,7 @@ def build_kernel(transport_set=None, knudsen=False):
 
     ts = get_transport(transport_set)
     if ts is get_transport(None) and not knudsen:
-        rhs = (K.rhs, K.central2, K.central3)
+        rhs = (K.rhs, K.central2, K.central3, K.step2)
     else:
         key = (ts.name, bool(knudsen))
         if key not in _BOUND:
@@ -134,6 +134,8 @@ class CompiledCheck:
 
 
 _BOUND: dict = {}
+#: the whole-step kernel's smallest block (rows of y): each block recomputes 2 HALO rows per later stage on each side
+STEP_BLOCK_ROWS = 16
 _CONV = {"central": 0, "upwind": 1, "muscl": 2}
 
 
@@ -142,7 +144,7 @@ class CompiledModel(Model):
 
     def __post_init__(self):
         super().__post_init__()
-        (self._rhs, central2, central3, self._combine, self._validate, nw, nv, xpad, halo) = build_kernel(
+        (self._rhs, central2, central3, step2, self._combine, self._validate, nw, nv, xpad, halo) = build_kernel(
             self.transport, knudsen=self.knudsen_length < math.inf)
         self._has_zu = getattr(self.transport, "zeta_u", None) is not None
         self._phi_max = float(min(self.closure.phi_max, getattr(self.transport, "phi_max", 1.0)))
@@ -159,6 +161,7 @@ class CompiledModel(Model):
         self._scanned = None  # the last combine output, which self._stats describe
         # the specialised kernel: a 2D/3D grid carrying every resolved velocity component, central convection
         self._central = None
+        self._step = None  # the 2D whole-step kernel (:meth:`ssp_step`)
         if d in (2, 3) and tuple(self.comps) == tuple(range(d)) and self._conv == 0 and box.shape[0] >= 2:
             self._central = central2 if d == 2 else central3
             self._shape = np.array(box.shape, dtype=np.int64)
@@ -167,6 +170,10 @@ class CompiledModel(Model):
             # the default closure's chi and g are computed in the kernel
             self._cs_chi = self.closure.kind is ContactClosure.CARNAHAN_STARLING
             self._chi = self._g = np.zeros(1)
+            if d == 2 and self._cs_chi:  # chi and g of every stage in the kernel: the whole step in one call
+                self._step = step2
+                self._step_scratch = {}  # (block count, stages) -> (block bounds, V, X, CG, F, SB, bad, rows): :meth:`_step_blocks`
+                self._st = np.zeros((3, 7))
         self._W = np.empty((nw, N))
         self._U = np.empty((max(nc, 1), N))
         self._CG = np.empty((max(d * nc, 1), N))
@@ -192,6 +199,57 @@ class CompiledModel(Model):
                    np.zeros((d * (d + 2), nb * S)), np.zeros(nb, np.uint8))
             self._scratch[nb] = got
         return got
+
+    def _step_blocks(self, nst):
+        """The whole-step kernel's blocks and scratch for numba's current thread count and ``nst`` stages:
+        ``(bounds, V, X, CG, F, SB, bad, rows)``.  A block computes its rows and HALO more on each side per later
+        stage, so a block has at least :data:`STEP_BLOCK_ROWS` rows (fewer blocks than threads on small grids)."""
+        ny, nx = int(self._shape[1]), int(self._shape[0])
+        nb = max(1, min(_numba.get_num_threads(), ny // STEP_BLOCK_ROWS))
+        got = self._step_scratch.get((nb, nst))
+        if got is None:
+            bounds = np.array([ny * b // nb for b in range(nb + 1)], dtype=np.int64)
+            rows = min(int(np.max(np.diff(bounds))) + 2 * self._halo * (nst - 1), ny) + 2 * self._halo
+            S = rows * (nx + 2 * self._xpad)
+            N = nx * ny
+            got = (bounds, np.zeros((self._nv, nb * S)), np.zeros((2, nb * S)), np.zeros((4, nb * S)), np.zeros((8, nb * S)),
+                   np.zeros((4, nb * nst * N)), np.zeros(nb, np.uint8), np.zeros((nst, ny, 7)))
+            self._step_scratch[nb, nst] = got
+        return got
+
+    def ssp_step(self, Q0, dt, stages, first=None, crit=None):
+        """One SSP step from Q0 in one compiled call (the 2D central kernel: every stage in one parallel region):
+        ``(Q, collisions per particle)``, the same values as the stage loop of
+        :meth:`granhydro.solver.simulation.Simulation._ssp_step`; or None: let that loop do the step (a stage
+        input invalid, or with ``crit = (n_floor, eps)`` a stage the positivity limiter would look at:
+        :meth:`untroubled`).  ``first``: ``rhs(Q0)`` if evaluated.  The result's scan is kept for :meth:`validate`."""
+        if self._step is None or len(stages) > 3:
+            return None
+        nst = len(stages)
+        Q0 = np.ascontiguousarray(Q0, dtype=float)
+        blk, V, X, CG, F, SB, bad, rows = self._step_blocks(nst)
+        # a = 0: the stage Q + dt dQ of combine (b = 1 there: the same values)
+        SA = np.array([a for a, b in stages])
+        SBB = np.array([b if a != 0.0 else 1.0 for a, b in stages])
+        out = np.empty_like(Q0)
+        st = self._st
+        dQ0 = first[0] if first is not None else Q0
+        if self._step(Q0, np.ascontiguousarray(dQ0, dtype=float), first is not None, self._chi, self._g, self._shape, self._dx,
+                      float(self.alpha), float(self.gamma), float(self.rhie_chow), 1.0 if self.transfer else 0.0, bool(self.cooling),
+                      self._phi_max, self._has_zu, True, V, X, CG, F, SB, SA, SBB, float(dt), out, bad, rows, st, blk,
+                      float(self.knudsen_length)):
+            return None
+        cpn = self.transport.collisions_per_nu
+        cstage = 0.0
+        for s, (a, b) in enumerate(stages):
+            se, sn, mn = st[s, 0], st[s, 1], st[s, 2]
+            if crit is not None and not (math.isfinite(se + sn) and mn > crit[0] and st[s, 4] > crit[1] * se / sn):
+                return None
+            rate = first[1] if (s == 0 and first is not None) else cpn * float(st[s, 5] / st[s, 6])
+            cstage = b * (cstage + dt * rate)  # the collision clock, as the stage loop
+        self._stats[:] = st[nst - 1, :5]
+        self._scanned = out
+        return out, cstage
 
     def _chi_g(self, n):
         phi = phi_from_n(n)

@@ -33,6 +33,7 @@ from ..run.loop import RunFailed
 from ..scene import InitialKind, Scene, Variables, scene_to_toml
 from .mesh import periodic_box
 from .model import ORDER, Model, StateError, frame_rate, sspr_stages
+from .positivity import EPS as _POS_EPS
 from .positivity import MAX_SPLITS as _MAX_SPLITS
 
 AXES = ("x", "y", "z")
@@ -345,6 +346,11 @@ class Simulation:
         stage goes through :class:`granhydro.solver.positivity.PositivityLimiter` (a stage it cannot
         repair splits the step in two halves, up to ``positivity.MAX_SPLITS`` deep)."""
         model, lim = self.model, self.limiter
+        whole = getattr(model, "ssp_step", None)  # the compiled 2D central kernel: the whole step in one call
+        if whole is not None and rhs is None:
+            got = whole(Q0, dt, self.stages, first, None if lim is None else (lim.n_floor, _POS_EPS))
+            if got is not None:
+                return got
         rhs = rhs or model.rhs  # numerics.diffusion = "sts": the hyperbolic part (granhydro.solver.sts)
         combine = getattr(model, "combine", None) or _combine  # the compiled model fuses the stage update
         Q, cstage = Q0, 0.0

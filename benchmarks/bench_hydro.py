@@ -1,17 +1,20 @@
 """Benchmark of the hydrodynamic solver (printed, not asserted).
 
-1. At 128^2 and 64^3 cells: cell-steps per second of granhydro.solver's SSP-RK3 step with the
-   compiled right-hand side (numerics.kernel = "numba", all threads and one thread: the specialised
-   central kernels, one parallel region per RHS; and the generic compiled kernel) and with the
-   numpy one ("numpy", solver/model.py), beside a baseline measured in the same run: a plain explicit
-   numpy finite-volume update of the same equations (np.roll on the structured array, forward Euler,
-   one RHS per step).  Interleaved, best of 3, so the ratios hold on a loaded machine.
+1. At 128^2 and 64^3 cells: cell-steps per second of granhydro.solver's SSP-RK3 step (``Simulation.advance``)
+   with the compiled right-hand side (numerics.kernel = "numba", all threads and one thread: in 2D the
+   whole step in one compiled call and one parallel region, ``CompiledModel.ssp_step``; in 3D the stage
+   loop on the specialised central kernel, one parallel region per RHS), the compiled stage loop in 2D
+   too (``stages``: the path before the whole-step kernel), the generic compiled kernel, and the numpy
+   one ("numpy", solver/model.py), beside a baseline measured in the same run: a plain explicit numpy
+   finite-volume update of the same equations (np.roll on the structured array, forward Euler, one RHS
+   per step).  Interleaved, best of 3, so the ratios hold on a loaded machine.
 2. Time to solution of cluster_2d at 128^2 (to its max_phi 0.45) and of cluster_3d at 64^3 to max
    phi 0.3, compiled path (stop.wall_time caps them; the line says where each stopped), against the
    numpy path's per-step cost times the steps.
 3. Where a step's time goes (RHS evaluations, stage updates, positivity check, state validation,
    step rule, writers' per-call cost), compiled and numpy paths, 128^2 and 64^3 (the compiled stage
-   update includes the scan that its positivity check and validation read).
+   update includes the scan that its positivity check and validation read; compiled 2D: the run loop's
+   RHS for the step limits, then the whole step in one call).
 4. The Enskog set (its zeta_U div U term): compiled / numpy cell-steps/s at 128^2, same run.
 5. The FiPy IMEX path against the compiled explicit one on the same scene: cluster_2d at 64^2 to
    the same scaled time (s = 20, the linear/early nonlinear phase), wall time and the error of the
@@ -108,22 +111,26 @@ def cell_steps(cells, dim, steps, repeats=3):
     case = "cluster_2d.toml" if dim == 2 else "cluster_3d.toml"
     ov = [f"domain.cells={cells}", "output.progress=false"]
     sims = {k: build(load_scene(case, ov + [f"numerics.kernel={k}"])) for k in ("numba", "numpy")}
+    # the compiled stage loop (one parallel region per RHS; the 2D path before CompiledModel.ssp_step)
+    sims["stages"] = build(load_scene(case, ov + ["numerics.kernel=numba"]))
+    sims["stages"].model.ssp_step = None
     # the generic compiled kernel (neighbour tables, the compiled path before the specialised central kernels)
     sims["generic"] = build(load_scene(case, ov + ["numerics.kernel=numba"]))
     sims["generic"].model._central = None
+    sims["generic"].model.ssp_step = None
     dt = min(sims["numpy"].step_limits().values())
     for s in sims.values():
         s.advance(dt)  # warm-up (compilation is cached; first-call overheads out of the timing)
     base = Baseline(sims["numpy"])
     nthreads = numba.get_num_threads()
-    best = {"numba": 0.0, "numba_1thread": 0.0, "generic": 0.0, "numpy": 0.0, "baseline": 0.0}
+    best = {k: 0.0 for k in ("numba", "numba_1thread", "stages", "stages_1thread", "generic", "numpy", "baseline")}
     for _ in range(repeats):
+        for th, tag in ((nthreads, ""), (1, "_1thread")):
+            numba.set_num_threads(th)
+            for k in ("numba", "stages"):
+                best[k + tag] = max(best[k + tag], _advance_rate(sims[k], steps * 5, dt))
         numba.set_num_threads(nthreads)
-        best["numba"] = max(best["numba"], _advance_rate(sims["numba"], steps * 5, dt))
         best["generic"] = max(best["generic"], _advance_rate(sims["generic"], steps * 5, dt))
-        numba.set_num_threads(1)
-        best["numba_1thread"] = max(best["numba_1thread"], _advance_rate(sims["numba"], steps * 5, dt))
-        numba.set_num_threads(nthreads)
         best["numpy"] = max(best["numpy"], _advance_rate(sims["numpy"], steps, dt))
         t = time.perf_counter()
         for _ in range(steps):
@@ -166,6 +173,12 @@ def breakdown(cells, dim, kernel, k=5):
         "validation": val,
         "step rule": _best_ms(lambda: sim.step_limits(cached=m.last_check), k),
     }
+    if getattr(m, "_step", None) is not None:  # the compiled 2D path: the step is one call (its RHS and stage updates inside)
+        first = m.rhs(Q)
+        dt = min(sim.step_limits(cached=m.last_check).values())
+        parts = {"rhs (step limits)": _best_ms(lambda: m.rhs(Q), k),
+                 "whole step (ssp_step: stages 2-3 RHS, 3 updates and scans)": _best_ms(lambda: m.ssp_step(Q, dt, sim.stages, first), k),
+                 "validation": val, "step rule": parts["step rule"]}
     total = _best_ms(lambda: sim.take_step(math.inf), max(2, k // 2))
     writers = {"diagnostics row (per call)": _best_ms(sim.diagnostics, 3), "snapshot fields (per call)": _best_ms(sim.snapshot, 2)}
     return parts, total, writers, sim.scene.output.diagnostics_every
@@ -252,13 +265,18 @@ def main():
     print("granhydro hydro benchmark (2 cores shared by several engineers: absolute numbers are loaded; use the same-run ratios)")
     if 1 in parts:
         print("\n1. cell-steps/s, SSP-RK3 steps (3 RHS each) of the cluster scenes; baseline: np.roll forward Euler (1 RHS per step)")
-        print(f"{'grid':>6} {'numba':>10} {'numba 1 thr':>12} {'generic':>10} {'numpy':>10} {'np.roll':>10} {'numba/numpy':>12} {'1thr/numpy':>11} "
+        print(f"{'grid':>6} {'numba':>9} {'1 thr':>9} {'stages':>9} {'1 thr':>9} {'generic':>9} {'numpy':>9} {'np.roll':>9} "
+              f"{'numba/numpy':>12} {'1thr/numpy':>11} {'stages/numpy':>13} {'1thr/numpy':>11} {'numba/stages':>13} {'1thr/1thr':>10} "
               f"{'generic/numpy':>14} {'numba/np.roll':>14}")
         for cells, dim, steps in ((128, 2, 4 if quick else 10), (64, 3, 2 if quick else 4)):
             b, nt = cell_steps(cells, dim, steps, repeats=2 if quick else 3)
-            print(f"{f'{cells}^{dim}':>6} {b['numba']:10.3g} {b['numba_1thread']:12.3g} {b['generic']:10.3g} {b['numpy']:10.3g} {b['baseline']:10.3g} "
-                  f"{b['numba'] / b['numpy']:12.2f} {b['numba_1thread'] / b['numpy']:11.2f} {b['generic'] / b['numpy']:14.2f} "
-                  f"{b['numba'] / b['baseline']:14.2f}   ({nt} threads; generic: the generic compiled kernel, {nt} threads)", flush=True)
+            print(f"{f'{cells}^{dim}':>6} {b['numba']:9.3g} {b['numba_1thread']:9.3g} {b['stages']:9.3g} {b['stages_1thread']:9.3g} "
+                  f"{b['generic']:9.3g} {b['numpy']:9.3g} {b['baseline']:9.3g} "
+                  f"{b['numba'] / b['numpy']:12.2f} {b['numba_1thread'] / b['numpy']:11.2f} {b['stages'] / b['numpy']:13.2f} "
+                  f"{b['stages_1thread'] / b['numpy']:11.2f} {b['numba'] / b['stages']:13.2f} {b['numba_1thread'] / b['stages_1thread']:10.2f} "
+                  f"{b['generic'] / b['numpy']:14.2f} {b['numba'] / b['baseline']:14.2f}", flush=True)
+            print(f"{'':>6} ({nt} threads; numba: {'the whole step in one call' if dim == 2 else 'the stage loop (3D)'}; stages: "
+                  f"the compiled stage loop; generic: the generic compiled kernel, {nt} threads)")
             print(f"{'':>6} issue 13 target: numba >= 10x numpy -> {b['numba'] / b['numpy']:.1f}x with {nt} threads "
                   f"({'met' if b['numba'] >= 10 * b['numpy'] else 'NOT met'}), {b['numba_1thread'] / b['numpy']:.1f}x with 1 thread "
                   f"({'met' if b['numba_1thread'] >= 10 * b['numpy'] else 'NOT met'})", flush=True)

@@ -200,3 +200,61 @@ def test_the_stage_scan_finds_the_cells_the_positivity_check_finds():
         assert m.untroubled(Qs, lim.n_floor, EPS) == (not lim.troubled(Qs).any()) == (spoil is None), name
     # a stage that is not the last combine output is never declared untroubled from a stale scan
     assert not m.untroubled(sim.Q.copy(), lim.n_floor, EPS)
+
+
+def _whole_and_loop(cells, overrides=()):
+    """Two compiled simulations of the same 2D cluster scene: the whole-step kernel (CompiledModel.ssp_step)
+    and the stage loop on the central kernel (the path before it)."""
+    ov = [f"domain.cells={cells}", "domain.length=2", "initial.amplitude=0.1", "initial.cutoff=4", "numerics.kernel=numba",
+          "output.progress=false", *overrides]
+    whole, loop = (build(load_scene("cluster_2d.toml", ov)) for _ in range(2))
+    assert whole.model._step is not None
+    loop.model.ssp_step = None
+    return whole, loop
+
+
+@pytest.mark.parametrize("scheme", ["ssprk3", "ssprk2", "euler"])
+@pytest.mark.parametrize("blocks", [1, 2, 3])
+def test_whole_step_kernel_equals_the_stage_loop_bit_for_bit(scheme, blocks):
+    """The 2D whole-step kernel (every stage in one parallel region, each block recomputing HALO more rows
+    per later stage) gives the stage loop's state bit for bit and its collision clock to round-off, with
+    the run loop's first evaluation and without (Simulation.advance alone), for 1-3 blocks (48 rows: 16 each)."""
+    whole, loop = _whole_and_loop(48, [f"numerics.time_scheme={scheme}"])
+    whole.model._step_nb = blocks
+    Q0 = whole.Q.copy()
+    dt = min(whole.step_limits().values())
+    assert whole.model.ssp_step(Q0, dt, whole.stages) is not None  # the kernel does the step (no fallback)
+    assert len(whole.model._step_blocks(len(whole.stages))[0]) - 1 == blocks
+    _steps(whole, 15)
+    _steps(loop, 15)
+    for _ in range(3):  # advance without a first evaluation (the benchmark's step)
+        whole.advance(dt)
+        loop.advance(dt)
+    assert np.array_equal(whole.Q, loop.Q)
+    assert whole.collisions == pytest.approx(loop.collisions, rel=1e-14)
+    assert whole.step == loop.step and whole.time == loop.time
+    assert not np.array_equal(whole.Q, Q0)
+
+
+def test_whole_step_kernel_hands_trouble_to_the_stage_loop():
+    """A stage the positivity limiter would look at, or an invalid state, is the stage loop's: ssp_step
+    returns None (nothing kept), and the step then raises the stage loop's state error."""
+    from granhydro.solver.model import StateError
+
+    whole, loop = _whole_and_loop(32)
+    m = whole.model
+    dt = min(whole.step_limits().values())
+    Q0 = whole.Q.copy()
+    assert m.ssp_step(Q0, dt, whole.stages, crit=(0.0, 1e-8)) is not None
+    assert m.ssp_step(Q0, dt, whole.stages, crit=(2.0 * float(np.max(Q0[0])), 1e-8)) is None  # every cell below the n floor
+    assert m.ssp_step(Q0, dt, whole.stages, crit=(0.0, 1.0)) is None  # every cell below its T floor
+    bad = Q0.copy()
+    bad[-1, 100] = -1.0
+    assert m.ssp_step(bad, dt, whole.stages) is None
+    msgs = []
+    for s in (whole, loop):
+        s.Q = bad.copy()
+        with pytest.raises(StateError) as e:
+            s.advance(dt)
+        msgs.append(str(e.value))
+    assert msgs[0] == msgs[1] and "cell 100" in msgs[0]

@@ -174,6 +174,7 @@ class CompiledModel(Model):
                 self._step = step2
                 self._step_scratch = {}  # (block count, stages) -> (block bounds, V, X, CG, F, SB, bad, rows): :meth:`_step_blocks`
                 self._st = np.zeros((3, 7))
+                self._step_nb = None  # the block count (None: numba's thread count; tests set more)
         self._W = np.empty((nw, N))
         self._U = np.empty((max(nc, 1), N))
         self._CG = np.empty((max(d * nc, 1), N))
@@ -205,7 +206,7 @@ class CompiledModel(Model):
         ``(bounds, V, X, CG, F, SB, bad, rows)``.  A block computes its rows and HALO more on each side per later
         stage, so a block has at least :data:`STEP_BLOCK_ROWS` rows (fewer blocks than threads on small grids)."""
         ny, nx = int(self._shape[1]), int(self._shape[0])
-        nb = max(1, min(_numba.get_num_threads(), ny // STEP_BLOCK_ROWS))
+        nb = self._step_nb or max(1, min(_numba.get_num_threads(), ny // STEP_BLOCK_ROWS))
         got = self._step_scratch.get((nb, nst))
         if got is None:
             bounds = np.array([ny * b // nb for b in range(nb + 1)], dtype=np.int64)

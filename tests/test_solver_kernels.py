@@ -245,12 +245,19 @@ def test_whole_step_kernel_hands_trouble_to_the_stage_loop():
     m = whole.model
     dt = min(whole.step_limits().values())
     Q0 = whole.Q.copy()
+    from granhydro.solver.kernels import STEP_SKIP
+
     assert m.ssp_step(Q0, dt, whole.stages, crit=(0.0, 1e-8)) is not None
-    assert m.ssp_step(Q0, dt, whole.stages, crit=(2.0 * float(np.max(Q0[0])), 1e-8)) is None  # every cell below the n floor
-    assert m.ssp_step(Q0, dt, whole.stages, crit=(0.0, 1.0)) is None  # every cell below its T floor
     bad = Q0.copy()
     bad[-1, 100] = -1.0
-    assert m.ssp_step(bad, dt, whole.stages) is None
+    for crit, Q in (((2.0 * float(np.max(Q0[0])), 1e-8), Q0), ((0.0, 1.0), Q0), (None, bad)):
+        # every cell below the n floor, every cell below its T floor, an invalid state; then the stage loop's turn
+        m._step_skip = 0
+        assert m.ssp_step(Q, dt, whole.stages, crit=crit) is None
+        assert m._step_skip == STEP_SKIP
+        for _ in range(STEP_SKIP):
+            assert m.ssp_step(Q0, dt, whole.stages) is None
+        assert m.ssp_step(Q0, dt, whole.stages) is not None
     msgs = []
     for s in (whole, loop):
         s.Q = bad.copy()

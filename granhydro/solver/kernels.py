@@ -136,6 +136,10 @@ class CompiledCheck:
 _BOUND: dict = {}
 #: the whole-step kernel's smallest block (rows of y): each block recomputes 2 HALO rows per later stage on each side
 STEP_BLOCK_ROWS = 16
+#: steps the stage loop takes after the whole-step kernel handed one over (a troubled stage or an invalid state):
+#: a step it hands over costs a whole step more, so in a late stage where the limiter acts on most steps only one in
+#: STEP_SKIP + 1 is tried twice
+STEP_SKIP = 16
 _CONV = {"central": 0, "upwind": 1, "muscl": 2}
 
 
@@ -175,6 +179,7 @@ class CompiledModel(Model):
                 self._step_scratch = {}  # (block count, stages) -> (block bounds, V, X, CG, F, SB, bad, rows): :meth:`_step_blocks`
                 self._st = np.zeros((3, 7))
                 self._step_nb = None  # the block count (None: numba's thread count; tests set more)
+                self._step_skip = 0  # steps left to the stage loop after one the whole-step kernel handed over
         self._W = np.empty((nw, N))
         self._U = np.empty((max(nc, 1), N))
         self._CG = np.empty((max(d * nc, 1), N))
@@ -223,8 +228,12 @@ class CompiledModel(Model):
         ``(Q, collisions per particle)``, the same values as the stage loop of
         :meth:`granhydro.solver.simulation.Simulation._ssp_step`; or None: let that loop do the step (a stage
         input invalid, or with ``crit = (n_floor, eps)`` a stage the positivity limiter would look at:
-        :meth:`untroubled`).  ``first``: ``rhs(Q0)`` if evaluated.  The result's scan is kept for :meth:`validate`."""
+        :meth:`untroubled`; then the next :data:`STEP_SKIP` calls return None at once).  ``first``: ``rhs(Q0)`` if
+        evaluated.  The result's scan is kept for :meth:`validate`."""
         if self._step is None or len(stages) > 3:
+            return None
+        if self._step_skip > 0:  # trouble is rarely alone (a late-stage run limits most steps): the stage loop for a while
+            self._step_skip -= 1
             return None
         nst = len(stages)
         Q0 = np.ascontiguousarray(Q0, dtype=float)
@@ -239,12 +248,14 @@ class CompiledModel(Model):
                       float(self.alpha), float(self.gamma), float(self.rhie_chow), 1.0 if self.transfer else 0.0, bool(self.cooling),
                       self._phi_max, self._has_zu, True, V, X, CG, F, SB, SA, SBB, float(dt), out, bad, rows, st, blk,
                       float(self.knudsen_length)):
+            self._step_skip = STEP_SKIP
             return None
         cpn = self.transport.collisions_per_nu
         cstage = 0.0
         for s, (a, b) in enumerate(stages):
             se, sn, mn = st[s, 0], st[s, 1], st[s, 2]
             if crit is not None and not (math.isfinite(se + sn) and mn > crit[0] and st[s, 4] > crit[1] * se / sn):
+                self._step_skip = STEP_SKIP
                 return None
             rate = first[1] if (s == 0 and first is not None) else cpn * float(st[s, 5] / st[s, 6])
             cstage = b * (cstage + dt * rate)  # the collision clock, as the stage loop

@@ -218,7 +218,7 @@ def _whole_and_loop(cells, overrides=()):
 def test_whole_step_kernel_equals_the_stage_loop_bit_for_bit(scheme, blocks):
     """The 2D whole-step kernel (every stage in one parallel region, each block recomputing HALO more rows
     per later stage) gives the stage loop's state bit for bit and its collision clock to round-off, with
-    the run loop's first evaluation and without (Simulation.advance alone), for 1-3 blocks (48 rows: 16 each)."""
+    the run loop's first evaluation and without (Simulation.advance alone), for 1-3 blocks (48 rows: 16 each, set; the default blocks have at least STEP_BLOCK_ROWS = 32)."""
     whole, loop = _whole_and_loop(48, [f"numerics.time_scheme={scheme}"])
     whole.model._step_nb = blocks
     Q0 = whole.Q.copy()

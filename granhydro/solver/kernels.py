@@ -134,8 +134,9 @@ class CompiledCheck:
 
 
 _BOUND: dict = {}
-#: the whole-step kernel's smallest block (rows of y): each block recomputes 2 HALO rows per later stage on each side
-STEP_BLOCK_ROWS = 16
+#: the whole-step kernel's smallest block (rows of y): each block recomputes HALO rows per later stage on each side
+#: (measured, 2 threads: 32^2 in two blocks of 16 rows 20 % slower than in one, 64^2 in two of 32 20 % faster)
+STEP_BLOCK_ROWS = 32
 #: steps the stage loop takes after the whole-step kernel handed one over (a troubled stage or an invalid state):
 #: a step it hands over costs a whole step more, so in a late stage where the limiter acts on most steps only one in
 #: STEP_SKIP + 1 is tried twice

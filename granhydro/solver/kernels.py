@@ -14,6 +14,10 @@ cells instead of whole-array numpy expressions.  Two kernels (``solver/_kernels_
   face function called with its axis as a literal; flux differences and sources), on x-rows padded
   with periodic ghosts and indexed with unsigned integers, which LLVM vectorises; products with
   ``1/dx`` replace the divisions; the step-limit maxima come from the same fields;
+* the **whole-step kernel** ``step2`` (:meth:`CompiledModel.ssp_step`): in 2D with the Carnahan-Starling
+  closure, every stage of an SSP step, its update and its scan in one call and one parallel region
+  (each block recomputing HALO more rows per later stage); the central kernel's passes, so the stage
+  loop's state bit for bit; a troubled stage or an invalid state goes back to the stage loop;
 * the **generic kernel** ``rhs`` for every other case (1D, a subset of the components, upwind/muscl
   dissipation): four passes over cells with neighbour tables, numpy's operation order (bit for bit).
 

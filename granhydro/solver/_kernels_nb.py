@@ -512,8 +512,11 @@ def _central2_py(Q, chi, g, shape, dx, alpha, gamma, beta, transfer, cooling, ph
     return 0
 
 
-def _central3_py(Q, chi, g, shape, dx, alpha, gamma, beta, transfer, cooling, phi_max, has_zu, cs_chi, V, X, CG, F, dQ, bad, lim, blk, klen):
-    """The 3D central right-hand side (as :func:`_central2_py`; the blocks are ranges of z-planes)."""
+def _central3_py(Q, chi, g, shape, dx, alpha, gamma, beta, transfer, cooling, phi_max, has_zu, cs_chi, V, X, CG, F, dQ, bad, lim, blk, klen, LR):
+    """The 3D central right-hand side (as :func:`_central2_py`; the blocks are ranges of z-planes).  A block's
+    scratch holds RING planes, plane lp at slot lp mod RING (the pipeline reads back at most 4 planes; at 64^3
+    the block's fields for all its planes were 97 MB); the step-limit sums and maxima of each own row go to
+    LR[row] as soon as its fields exist (:func:`_limits_row`), reduced over the rows in order after the region."""
     nx, ny, nz = shape[0], shape[1], shape[2]
     L = nx + 2 * XPAD
     H = HALO
@@ -523,7 +526,7 @@ def _central3_py(Q, chi, g, shape, dx, alpha, gamma, beta, transfer, cooling, ph
     S = V.shape[1] // nb
     for b in prange(nb):
         k0 = blk[b]
-        mp = blk[b + 1] - k0 + 2 * H  # local planes: lp <-> global plane (k0 - H + lp) mod nz; local row lp * ny + j
+        mp = blk[b + 1] - k0 + 2 * H  # local planes: lp <-> global plane (k0 - H + lp) mod nz; scratch row (lp mod RING) * ny + j
         ob = b * S + XPAD  # block b's scratch: columns b * S .. (b + 1) * S - 1 of V, X, CG, F
         flag = 0
         # the passes as a pipeline over the planes (as in _central2_py)
@@ -531,7 +534,7 @@ def _central3_py(Q, chi, g, shape, dx, alpha, gamma, beta, transfer, cooling, ph
             if t < mp:
                 lp = t
                 for j in range(ny):
-                    lr = lp * ny + j
+                    lr = (lp % RING) * ny + j
                     qb = _u((((k0 - H + lp) % nz) * ny + j) * nx)
                     rb = _u(lr * L + ob)
                     _chi_row(qb, rb, nx, Q, chi, g, X, cs_chi)
@@ -547,33 +550,86 @@ def _central3_py(Q, chi, g, shape, dx, alpha, gamma, beta, transfer, cooling, ph
                             c = rb + _u(i)
                             V[_VZU, c] = zeta_u(Q[0, q], V[_VT, c], alpha, X[0, c], X[1, c], transfer)
                     _ghosts(rb, nx, V, NV, 2, 2)
+                    if lp >= H and lp < mp - H:
+                        gr = (k0 - H + lp) * ny + j
+                        l0, l1, l2, l3, l4 = _limits_row(V, rb, nx, ih0, ih1, ih2)
+                        LR[gr, 0] = l0
+                        LR[gr, 1] = l1
+                        LR[gr, 2] = l2
+                        LR[gr, 3] = l3
+                        LR[gr, 4] = l4
             lp = t - 1
             if lp >= 1 and lp <= mp - 2:
                 for j in range(ny):
-                    rb = _u((lp * ny + j) * L + ob)
-                    _row_cg(3, rb, _u((lp * ny + (j + 1) % ny) * L + ob), _u((lp * ny + (j + ny - 1) % ny) * L + ob),
-                            _u(((lp + 1) * ny + j) * L + ob), _u(((lp - 1) * ny + j) * L + ob), nx, V, CG, i2h0, i2h1, i2h2)
+                    rb = _u(((lp % RING) * ny + j) * L + ob)
+                    _row_cg(3, rb, _u(((lp % RING) * ny + (j + 1) % ny) * L + ob), _u(((lp % RING) * ny + (j + ny - 1) % ny) * L + ob),
+                            _u((((lp + 1) % RING) * ny + j) * L + ob), _u((((lp - 1) % RING) * ny + j) * L + ob), nx, V, CG, i2h0, i2h1, i2h2)
             lp = t - 2
             if lp >= H - 1 and lp <= mp - H - 1:
                 for j in range(ny):
-                    rb = _u((lp * ny + j) * L + ob)
+                    rb = _u(((lp % RING) * ny + j) * L + ob)
                     if lp >= H:
                         _row_faces(0, 3, rb, rb, rb, rb, nx, V, CG, F, ih0, i2h0, beta * dx[0], beta, cooling)
-                        _row_faces(1, 3, rb, _u((lp * ny + (j + 1) % ny) * L + ob), _u((lp * ny + (j + ny - 1) % ny) * L + ob),
-                                   _u((lp * ny + (j + 2) % ny) * L + ob), nx, V, CG, F, ih1, i2h1, beta * dx[1], beta, cooling)
-                    _row_faces(2, 3, rb, _u(((lp + 1) * ny + j) * L + ob), _u(((lp - 1) * ny + j) * L + ob),
-                               _u(((lp + 2) * ny + j) * L + ob), nx, V, CG, F, ih2, i2h2, beta * dx[2], beta, cooling)
+                        _row_faces(1, 3, rb, _u(((lp % RING) * ny + (j + 1) % ny) * L + ob), _u(((lp % RING) * ny + (j + ny - 1) % ny) * L + ob),
+                                   _u(((lp % RING) * ny + (j + 2) % ny) * L + ob), nx, V, CG, F, ih1, i2h1, beta * dx[1], beta, cooling)
+                    _row_faces(2, 3, rb, _u((((lp + 1) % RING) * ny + j) * L + ob), _u((((lp - 1) % RING) * ny + j) * L + ob),
+                               _u((((lp + 2) % RING) * ny + j) * L + ob), nx, V, CG, F, ih2, i2h2, beta * dx[2], beta, cooling)
             lp = t - 3
             if lp >= H and lp <= mp - H - 1:
                 for j in range(ny):
-                    _row_update(3, _u(((k0 - H + lp) * ny + j) * nx), _u((lp * ny + j) * L + ob),
-                                _u((lp * ny + (j + ny - 1) % ny) * L + ob), _u(((lp - 1) * ny + j) * L + ob), nx, Q, V, CG, F,
+                    _row_update(3, _u(((k0 - H + lp) * ny + j) * nx), _u(((lp % RING) * ny + j) * L + ob),
+                                _u(((lp % RING) * ny + (j + ny - 1) % ny) * L + ob), _u((((lp - 1) % RING) * ny + j) * L + ob), nx, Q, V, CG, F,
                                 ih0, ih1, ih2, gamma, cooling, has_zu, dQ)
         bad[b] = flag
     if bad.max() > 0:
         return 1
-    limits(V, shape, dx, blk, lim)
+    s = 0.0
+    sn = 0.0
+    mnu = 0.0
+    mc = 0.0
+    md = 0.0
+    for r in range(LR.shape[0]):
+        s += LR[r, 0]
+        sn += LR[r, 1]
+        mnu = max(mnu, LR[r, 2])
+        mc = max(mc, LR[r, 3])
+        md = max(md, LR[r, 4])
+    lim[0] = s
+    lim[1] = sn
+    lim[2] = mnu
+    lim[3] = mc
+    lim[4] = md
     return 0
+
+
+#: scratch planes of a 3D central block (slot lp mod RING: the pipeline reads back at most 4 planes)
+RING = 5
+
+
+@njit(cache=True, fastmath=True, error_model="numpy")
+def _limits_row(V, rb, nx, ih0, ih1, ih2):
+    """``(sum n nu, sum n, max nu, max sum_a (c+|U_a|)/dx_a, max D)`` over the 3D padded row of V at rb (the
+    terms of :func:`limits`)."""
+    s = 0.0
+    sn = 0.0
+    mnu = 0.0
+    mc = 0.0
+    md = 0.0
+    for i in range(nx):
+        c = rb + _u(i)
+        n = V[_VN, c]
+        nu = V[_VNU, c]
+        cs = V[_VCS, c]
+        sc = (cs + abs(V[_VU0, c])) * ih0 + (cs + abs(V[_VU1, c])) * ih1 + (cs + abs(V[_VU2, c])) * ih2
+        sd = max((4.0 / 3.0 * V[_VETA, c] + V[_VKAPPA, c]) / n, 2.0 * V[_VLAM, c] / (3.0 * n))
+        s += n * nu
+        sn += n
+        mnu = max(mnu, nu)
+        mc = max(mc, sc)
+        md = max(md, sd)
+    return s, sn, mnu, mc, md
+
+
 
 
 # ---------------------------------------------------------------------------------------------

@@ -191,7 +191,8 @@ class CompiledModel(Model):
         self._F = np.empty((self.nvar, N))
 
     def _blocks(self):
-        """The central kernel's blocks for numba's current thread count: ``(bounds, V, X, CG, F, bad)``.
+        """The central kernel's blocks for numba's current thread count: ``(bounds, V, X, CG, F, bad)`` (3D: and
+        the per-row step-limit terms ``LR``).
 
         The blocked axis is the last one (y in 2D, z in 3D); one block per thread, each with its own
         scratch rows (its planes and the kernel's HALO planes on each side, x-rows padded with periodic
@@ -204,10 +205,16 @@ class CompiledModel(Model):
             per = int(self._shape[1]) if d == 3 else 1  # x-rows per plane
             bounds = np.array([planes * b // nb for b in range(nb + 1)], dtype=np.int64)
             rows = (int(np.max(np.diff(bounds))) + 2 * self._halo) * per
+            if d == 3:  # central3 keeps RING planes per block (plane lp at slot lp mod RING)
+                from ._kernels_nb import RING
+
+                rows = RING * per
             L = int(self._shape[0]) + 2 * self._xpad
             S = rows * L  # the columns of each block
             got = (bounds, np.zeros((self._nv, nb * S)), np.zeros((2, nb * S)), np.zeros((d * d, nb * S)),
                    np.zeros((d * (d + 2), nb * S)), np.zeros(nb, np.uint8))
+            if d == 3:  # the per-row step-limit terms of central3
+                got = got + (np.zeros((int(self._shape[1]) * int(self._shape[2]), 5)),)
             self._scratch[nb] = got
         return got
 
@@ -284,10 +291,10 @@ class CompiledModel(Model):
                 chi, g = self._chi, self._g
             else:
                 chi, g = self._chi_g(Q[0])
-            blk, V, X, CG, F, bad = self._blocks()
+            blk, V, X, CG, F, bad, *LR = self._blocks()
             flag = self._central(Q, chi, g, self._shape, self._dx, float(self.alpha), float(self.gamma), float(self.rhie_chow),
                                  1.0 if self.transfer else 0.0, bool(self.cooling), self._phi_max, self._has_zu, self._cs_chi,
-                                 V, X, CG, F, dQ, bad, self._lim, blk, float(self.knudsen_length))
+                                 V, X, CG, F, dQ, bad, self._lim, blk, float(self.knudsen_length), *LR)
         else:
             chi, g = self._chi_g(Q[0])
             flag = self._rhs(Q, chi, g, self._plus, self._minus, self._dx, self._comps, float(self.alpha), float(self.gamma),

@@ -61,6 +61,19 @@ def toy_runner(case_text, outdir, log_dir):
     faults = json.loads(faults.read_text()) if faults.exists() else {}
     fail_alpha, interrupt_alpha, die_alpha = (faults.get(k) for k in ("fail", "interrupt", "die"))
     time.sleep(faults.get("sleep", 0.0))
+    if "hold_after" in faults:  # executions past the first hold_after wait (at most 30 s) for log_dir/../release
+        tickets = Path(log_dir).parent / "tickets"
+        tickets.mkdir(exist_ok=True)
+        k = 0
+        while True:  # an exclusive-create ticket: the k-th execution to start, across the worker processes
+            try:
+                (tickets / str(k)).open("x").close()
+                break
+            except FileExistsError:
+                k += 1
+        deadline = time.time() + 30
+        while k >= faults["hold_after"] and not (Path(log_dir).parent / "release").exists() and time.time() < deadline:
+            time.sleep(0.02)
     case = tomllib.loads(case_text)
     a, phi, L = case["material"]["alpha"], case["material"]["phi"], case["box"]["L"]
     (Path(log_dir) / f"{Path(outdir).name}.{uuid.uuid4().hex}").write_text("ran")
@@ -187,7 +200,9 @@ def test_serial_interruption_then_rerun_completes_only_what_was_missing(tmp_path
 
 
 def test_dask_interruption_cancels_pending_and_rerun_completes_the_rest(client, tmp_path):
-    runner, log = _runner(tmp_path, sleep=0.4)  # 6 cases of 0.4 s on 2 workers; Ctrl-C after the first 2
+    # 6 cases on 2 workers; the first 2 to start run at once, the others wait for the release below,
+    # so that the Ctrl-C after the first 2 outcomes finds 4 unfinished cases whatever the machine's load
+    runner, log = _runner(tmp_path, hold_after=2)
     seen = []
 
     def ctrl_c_after_two(outcome):
@@ -197,6 +212,7 @@ def test_dask_interruption_cancels_pending_and_rerun_completes_the_rest(client, 
 
     res = run_sweep(BASE, VARY, tmp_path / "out", runner, client, progress=False, on_outcome=ctrl_c_after_two)
     assert res.interrupted and res.counts["done"] == 2
+    (tmp_path / "release").write_text("")  # the cases a worker had started may finish now
     deadline = time.time() + 30  # cases already running on a worker finish (dask cannot stop them)
     while client.processing() and any(client.processing().values()) and time.time() < deadline:
         time.sleep(0.05)
@@ -208,7 +224,7 @@ def test_dask_interruption_cancels_pending_and_rerun_completes_the_rest(client, 
         if now != last:
             quiet_since, last = time.time(), now
     complete = {n for n in NAMES if (tmp_path / "out" / n / DONE).exists()}
-    assert set(seen) <= complete and len(complete) < 6  # the pending cases were cancelled
+    assert set(seen) <= complete and len(complete) <= 4  # the pending cases were cancelled
     assert res.counts.get("cancelled", 0) == 4
     set_faults(log)
     before = {n: (tmp_path / "out" / n / DONE).read_bytes() for n in complete}

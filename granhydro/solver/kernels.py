@@ -12,7 +12,8 @@ cells instead of whole-array numpy expressions.  Two kernels (``solver/_kernels_
   inside a block, passes over x-rows (chi and g of the Carnahan-Starling closure, primitives,
   validity, coefficients and sound speed; velocity gradients; every face flux once, from one inlined
   face function called with its axis as a literal; flux differences and sources), on x-rows padded
-  with periodic ghosts and indexed with unsigned integers, which LLVM vectorises; products with
+  with periodic ghosts and indexed with unsigned integers, which LLVM vectorises (3D: a block's scratch is a
+  ring of RING planes, the step-limit terms taken per row); products with
   ``1/dx`` replace the divisions; the step-limit maxima come from the same fields;
 * the **whole-step kernel** ``step2`` (:meth:`CompiledModel.ssp_step`): in 2D with the Carnahan-Starling
   closure, every stage of an SSP step, its update and its scan in one call and one parallel region

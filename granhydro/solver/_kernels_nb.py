@@ -644,7 +644,7 @@ def _limits_row(V, rb, nx, ih0, ih1, ih2):
 # marks the gufunc's array arguments noalias, without which LLVM does not vectorise these loops (a
 # whole-step kernel that selected its stage buffers as views ran 2x slower, measured; so does
 # _central2_py's block body compiled as a plain njit function).  The stage buffers are therefore one
-# array SB, addressed by cell offset: slot k of block b holds cells (b * nst + k) * N + cell.
+# array SB, addressed by cell offset: slot k of block b holds its rows r at (b * nst + k) * W * nx + ((r - base) mod ny) * nx.
 # ---------------------------------------------------------------------------------------------
 @njit(inline="always")
 def _row_stage(d, qin, q0, qo, rb, rym, rzm, nx, SB, V, CG, F, ih0, ih1, ih2, gamma, cooling, has_zu, a, bb, dt, out):
@@ -716,13 +716,13 @@ def _step2_py(Q0, dQ0, first, chi, g, shape, dx, alpha, gamma, beta, transfer, c
 
     Block b (rows blk[b] .. blk[b+1] - 1 of out) computes stage s on its rows and HALO (nst - 1 - s) more
     on each side (all rows if that is as many), its stage inputs in its slots of SB (slot 0: Q0's rows),
-    its fields in its scratch columns of V, X, CG, F (as :func:`_central2_py`).  Per stage and row r of the
+    its fields in its scratch columns of V, X, CG, F (as :func:`_central2_py`); a slot holds W rows (SB.shape[1] =
+    nb nst W nx: the widest range a block needs, its rows and HALO nst more on each side, at most ny).  Per stage and row r of the
     block's own: ``rows[s, r] = [sum e, sum n, min n, max n, min e/n]`` of the stage output and ``[sum n nu,
     sum n]`` of its input; after the region ``st[s]`` = those over the rows in order (the same for any
     block count).  Returns 0, or 1 if a stage input is invalid (then out is garbage: let the stage loop
     redo the step, which raises the state error)."""
     nx, ny = shape[0], shape[1]
-    N = nx * ny
     L = nx + 2 * XPAD
     H = HALO
     ih0, ih1 = 1.0 / dx[0], 1.0 / dx[1]
@@ -730,12 +730,16 @@ def _step2_py(Q0, dQ0, first, chi, g, shape, dx, alpha, gamma, beta, transfer, c
     nst = SA.shape[0]
     nb = blk.shape[0] - 1
     S = V.shape[1] // nb
+    W = SB.shape[1] // (nb * nst * nx)  # rows of a stage slot
     for b in prange(nb):
         j0 = blk[b]
         j1 = blk[b + 1]
         ob = b * S + XPAD
         flag = 0
-        bq0 = (b * nst) * N  # slot 0: Q0
+        # block b's slot k: cells (b * nst + k) * W * nx + ((r - base) mod ny) * nx + x of its rows r (W rows: the
+        # widest range, the first stage's input; all ny rows if that is as many)
+        base = j0 - H * nst
+        bq0 = (b * nst) * W * nx  # slot 0: Q0
         # Q0's rows that the first stage reads
         c0 = j0 - H * nst
         c1 = j1 + H * nst
@@ -744,9 +748,10 @@ def _step2_py(Q0, dQ0, first, chi, g, shape, dx, alpha, gamma, beta, transfer, c
             c1 = ny
         for r in range(c0, c1):
             gq = _u(((r % ny) * nx))
+            lq = _u(bq0 + ((r - base) % ny) * nx)
             for v in range(4):
                 for i in range(nx):
-                    SB[v, _u(bq0) + gq + _u(i)] = Q0[v, gq + _u(i)]
+                    SB[v, lq + _u(i)] = Q0[v, gq + _u(i)]
         for s in range(nst):
             last = s == nst - 1
             o0 = j0 - H * (nst - 1 - s)
@@ -756,24 +761,26 @@ def _step2_py(Q0, dQ0, first, chi, g, shape, dx, alpha, gamma, beta, transfer, c
                 o1 = ny
             a = SA[s]
             bb = SBB[s]
-            bin_ = (b * nst + s) * N  # the stage input's slot
-            bout = 0 if last else (b * nst + s + 1) * N  # the stage output's (the last: out)
+            bin_ = (b * nst + s) * W * nx  # the stage input's slot
+            bout = 0 if last else (b * nst + s + 1) * W * nx  # the stage output's (the last: out)
             if s == 0 and first:
                 for r in range(o0, o1):
                     gq = _u((r % ny) * nx)
+                    lr0 = ((r - base) % ny) * nx
                     for v in range(4):
                         for i in range(nx):
                             q = gq + _u(i)
-                            val = a * SB[v, _u(bq0) + q] + bb * (SB[v, _u(bq0) + q] + dt * dQ0[v, q])
+                            q0 = _u(bq0 + lr0) + _u(i)
+                            val = a * SB[v, q0] + bb * (SB[v, q0] + dt * dQ0[v, q])
                             if last:
                                 out[v, q] = val
                             else:
-                                SB[v, _u(bout) + q] = val
+                                SB[v, _u(bout + lr0) + _u(i)] = val
                     if r >= j0 and r < j1:
                         if last:
                             e0, e1, e2, e3, e4 = _scan_row2(out, gq, nx)
                         else:
-                            e0, e1, e2, e3, e4 = _scan_row2(SB, _u(bout) + gq, nx)
+                            e0, e1, e2, e3, e4 = _scan_row2(SB, _u(bout + lr0), nx)
                         rows[s, r, 0] = e0
                         rows[s, r, 1] = e1
                         rows[s, r, 2] = e2
@@ -785,7 +792,7 @@ def _step2_py(Q0, dQ0, first, chi, g, shape, dx, alpha, gamma, beta, transfer, c
                 if t < m:
                     lr = t
                     rg = o0 - H + lr
-                    qb = _u(bin_ + (rg % ny) * nx)
+                    qb = _u(bin_ + ((rg - base) % ny) * nx)
                     rb = _u(lr * L + ob)
                     _chi_row(qb, rb, nx, SB, chi, g, X, cs_chi)
                     for i in range(nx):
@@ -818,18 +825,19 @@ def _step2_py(Q0, dQ0, first, chi, g, shape, dx, alpha, gamma, beta, transfer, c
                 if lr >= H and lr <= m - H - 1:
                     rg = o0 - H + lr
                     gq = (rg % ny) * nx
+                    lq = ((rg - base) % ny) * nx
                     rb = _u(lr * L + ob)
                     if last:
-                        _row_stage(2, _u(bin_ + gq), _u(bq0 + gq), _u(gq), rb, _u((lr - 1) * L + ob), _u(0), nx, SB, V, CG, F,
+                        _row_stage(2, _u(bin_ + lq), _u(bq0 + lq), _u(gq), rb, _u((lr - 1) * L + ob), _u(0), nx, SB, V, CG, F,
                                    ih0, ih1, 0.0, gamma, cooling, has_zu, a, bb, dt, out)
                     else:
-                        _row_stage(2, _u(bin_ + gq), _u(bq0 + gq), _u(bout + gq), rb, _u((lr - 1) * L + ob), _u(0), nx, SB, V, CG, F,
+                        _row_stage(2, _u(bin_ + lq), _u(bq0 + lq), _u(bout + lq), rb, _u((lr - 1) * L + ob), _u(0), nx, SB, V, CG, F,
                                    ih0, ih1, 0.0, gamma, cooling, has_zu, a, bb, dt, SB)
                     if rg >= j0 and rg < j1:
                         if last:
                             e0, e1, e2, e3, e4 = _scan_row2(out, _u(gq), nx)
                         else:
-                            e0, e1, e2, e3, e4 = _scan_row2(SB, _u(bout + gq), nx)
+                            e0, e1, e2, e3, e4 = _scan_row2(SB, _u(bout + lq), nx)
                         rows[s, rg, 0] = e0
                         rows[s, rg, 1] = e1
                         rows[s, rg, 2] = e2

@@ -222,17 +222,19 @@ class CompiledModel(Model):
     def _step_blocks(self, nst):
         """The whole-step kernel's blocks and scratch for numba's current thread count and ``nst`` stages:
         ``(bounds, V, X, CG, F, SB, bad, rows)``.  A block computes its rows and HALO more on each side per later
-        stage, so a block has at least :data:`STEP_BLOCK_ROWS` rows (fewer blocks than threads on small grids)."""
+        stage, so a block has at least :data:`STEP_BLOCK_ROWS` rows (fewer blocks than threads on small grids); its
+        ``nst`` stage slots in SB hold its rows and ``HALO nst`` more on each side (at most the grid)."""
         ny, nx = int(self._shape[1]), int(self._shape[0])
         nb = self._step_nb or max(1, min(_numba.get_num_threads(), ny // STEP_BLOCK_ROWS))
         got = self._step_scratch.get((nb, nst))
         if got is None:
             bounds = np.array([ny * b // nb for b in range(nb + 1)], dtype=np.int64)
-            rows = min(int(np.max(np.diff(bounds))) + 2 * self._halo * (nst - 1), ny) + 2 * self._halo
+            most = int(np.max(np.diff(bounds)))
+            rows = min(most + 2 * self._halo * (nst - 1), ny) + 2 * self._halo
             S = rows * (nx + 2 * self._xpad)
-            N = nx * ny
+            W = min(most + 2 * self._halo * nst, ny)  # rows of a stage slot: the first stage's input
             got = (bounds, np.zeros((self._nv, nb * S)), np.zeros((2, nb * S)), np.zeros((4, nb * S)), np.zeros((8, nb * S)),
-                   np.zeros((4, nb * nst * N)), np.zeros(nb, np.uint8), np.zeros((nst, ny, 7)))
+                   np.zeros((4, nb * nst * W * nx)), np.zeros(nb, np.uint8), np.zeros((nst, ny, 7)))
             self._step_scratch[nb, nst] = got
         return got
 

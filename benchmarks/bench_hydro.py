@@ -7,7 +7,7 @@
    too (``stages``: the path before the whole-step kernel), the generic compiled kernel, and the numpy
    one ("numpy", solver/model.py), beside a baseline measured in the same run: a plain explicit numpy
    finite-volume update of the same equations (np.roll on the structured array, forward Euler, one RHS
-   per step).  Interleaved, best of 3, so the ratios hold on a loaded machine.
+   per step).  Interleaved, best of 4 (--quick: 3), so the ratios hold on a loaded machine.
 2. Time to solution of cluster_2d at 128^2 (to its max_phi 0.45) and of cluster_3d at 64^3 to max
    phi 0.3, compiled path (stop.wall_time caps them; the line says where each stopped), against the
    numpy path's per-step cost times the steps.
@@ -269,7 +269,7 @@ def main():
               f"{'numba/numpy':>12} {'1thr/numpy':>11} {'stages/numpy':>13} {'1thr/numpy':>11} {'numba/stages':>13} {'1thr/1thr':>10} "
               f"{'generic/numpy':>14} {'numba/np.roll':>14}")
         for cells, dim, steps in ((128, 2, 4 if quick else 10), (64, 3, 2 if quick else 4)):
-            b, nt = cell_steps(cells, dim, steps, repeats=2 if quick else 3)
+            b, nt = cell_steps(cells, dim, steps, repeats=3 if quick else 4)
             print(f"{f'{cells}^{dim}':>6} {b['numba']:9.3g} {b['numba_1thread']:9.3g} {b['stages']:9.3g} {b['stages_1thread']:9.3g} "
                   f"{b['generic']:9.3g} {b['numpy']:9.3g} {b['baseline']:9.3g} "
                   f"{b['numba'] / b['numpy']:12.2f} {b['numba_1thread'] / b['numpy']:11.2f} {b['stages'] / b['numpy']:13.2f} "

@@ -12,8 +12,13 @@ cells instead of whole-array numpy expressions.  Two kernels (``solver/_kernels_
   inside a block, passes over x-rows (chi and g of the Carnahan-Starling closure, primitives,
   validity, coefficients and sound speed; velocity gradients; every face flux once, from one inlined
   face function called with its axis as a literal; flux differences and sources), on x-rows padded
-  with periodic ghosts and indexed with unsigned integers, which LLVM vectorises; products with
+  with periodic ghosts and indexed with unsigned integers, which LLVM vectorises (3D: a block's scratch is a
+  ring of RING planes, the step-limit terms taken per row); products with
   ``1/dx`` replace the divisions; the step-limit maxima come from the same fields;
+* the **whole-step kernel** ``step2`` (:meth:`CompiledModel.ssp_step`): in 2D with the Carnahan-Starling
+  closure, every stage of an SSP step, its update and its scan in one call and one parallel region
+  (each block recomputing HALO more rows per later stage); the central kernel's passes, so the stage
+  loop's state bit for bit; a troubled stage or an invalid state goes back to the stage loop;
 * the **generic kernel** ``rhs`` for every other case (1D, a subset of the components, upwind/muscl
   dissipation): four passes over cells with neighbour tables, numpy's operation order (bit for bit).
 
@@ -94,7 +99,7 @@ def resolve(kernel: str) -> str:
 # the compiled functions (granhydro/solver/_kernels_nb.py, imported on first use)
 # ---------------------------------------------------------------------------------------------
 def build_kernel(transport_set=None, knudsen=False):
-    """The compiled ``(rhs, central2, central3, combine_scan, validate, NW, NV, XPAD, HALO)`` bound to
+    """The compiled ``(rhs, central2, central3, step2, combine_scan, validate, NW, NV, XPAD, HALO)`` bound to
     ``numba.njit(transport_set.arith)`` (and ``numba.njit(transport_set.zeta_u)`` if the set has one).
 
     ``None`` or the default set without the Knudsen cap: the kernels compiled once and cached on disk by numba;
@@ -107,7 +112,7 @@ def build_kernel(transport_set=None, knudsen=False):
 
     ts = get_transport(transport_set)
     if ts is get_transport(None) and not knudsen:
-        rhs = (K.rhs, K.central2, K.central3)
+        rhs = (K.rhs, K.central2, K.central3, K.step2)
     else:
         key = (ts.name, bool(knudsen))
         if key not in _BOUND:
@@ -134,6 +139,13 @@ class CompiledCheck:
 
 
 _BOUND: dict = {}
+#: the whole-step kernel's smallest block (rows of y): each block recomputes HALO rows per later stage on each side
+#: (measured, 2 threads: 32^2 in two blocks of 16 rows 20 % slower than in one, 64^2 in two of 32 20 % faster)
+STEP_BLOCK_ROWS = 32
+#: steps the stage loop takes after the whole-step kernel handed one over (a troubled stage or an invalid state):
+#: a step it hands over costs a whole step more, so in a late stage where the limiter acts on most steps only one in
+#: STEP_SKIP + 1 is tried twice
+STEP_SKIP = 16
 _CONV = {"central": 0, "upwind": 1, "muscl": 2}
 
 
@@ -142,7 +154,7 @@ class CompiledModel(Model):
 
     def __post_init__(self):
         super().__post_init__()
-        (self._rhs, central2, central3, self._combine, self._validate, nw, nv, xpad, halo) = build_kernel(
+        (self._rhs, central2, central3, step2, self._combine, self._validate, nw, nv, xpad, halo) = build_kernel(
             self.transport, knudsen=self.knudsen_length < math.inf)
         self._has_zu = getattr(self.transport, "zeta_u", None) is not None
         self._phi_max = float(min(self.closure.phi_max, getattr(self.transport, "phi_max", 1.0)))
@@ -159,6 +171,7 @@ class CompiledModel(Model):
         self._scanned = None  # the last combine output, which self._stats describe
         # the specialised kernel: a 2D/3D grid carrying every resolved velocity component, central convection
         self._central = None
+        self._step = None  # the 2D whole-step kernel (:meth:`ssp_step`)
         if d in (2, 3) and tuple(self.comps) == tuple(range(d)) and self._conv == 0 and box.shape[0] >= 2:
             self._central = central2 if d == 2 else central3
             self._shape = np.array(box.shape, dtype=np.int64)
@@ -167,13 +180,20 @@ class CompiledModel(Model):
             # the default closure's chi and g are computed in the kernel
             self._cs_chi = self.closure.kind is ContactClosure.CARNAHAN_STARLING
             self._chi = self._g = np.zeros(1)
+            if d == 2 and self._cs_chi:  # chi and g of every stage in the kernel: the whole step in one call
+                self._step = step2
+                self._step_scratch = {}  # (block count, stages) -> (block bounds, V, X, CG, F, SB, bad, rows): :meth:`_step_blocks`
+                self._st = np.zeros((3, 7))
+                self._step_nb = None  # the block count (None: numba's thread count; tests set more)
+                self._step_skip = 0  # steps left to the stage loop after one the whole-step kernel handed over
         self._W = np.empty((nw, N))
         self._U = np.empty((max(nc, 1), N))
         self._CG = np.empty((max(d * nc, 1), N))
         self._F = np.empty((self.nvar, N))
 
     def _blocks(self):
-        """The central kernel's blocks for numba's current thread count: ``(bounds, V, X, CG, F, bad)``.
+        """The central kernel's blocks for numba's current thread count: ``(bounds, V, X, CG, F, bad)`` (3D: and
+        the per-row step-limit terms ``LR``).
 
         The blocked axis is the last one (y in 2D, z in 3D); one block per thread, each with its own
         scratch rows (its planes and the kernel's HALO planes on each side, x-rows padded with periodic
@@ -186,12 +206,77 @@ class CompiledModel(Model):
             per = int(self._shape[1]) if d == 3 else 1  # x-rows per plane
             bounds = np.array([planes * b // nb for b in range(nb + 1)], dtype=np.int64)
             rows = (int(np.max(np.diff(bounds))) + 2 * self._halo) * per
+            if d == 3:  # central3 keeps RING planes per block (plane lp at slot lp mod RING)
+                from ._kernels_nb import RING
+
+                rows = RING * per
             L = int(self._shape[0]) + 2 * self._xpad
             S = rows * L  # the columns of each block
             got = (bounds, np.zeros((self._nv, nb * S)), np.zeros((2, nb * S)), np.zeros((d * d, nb * S)),
                    np.zeros((d * (d + 2), nb * S)), np.zeros(nb, np.uint8))
+            if d == 3:  # the per-row step-limit terms of central3
+                got = got + (np.zeros((int(self._shape[1]) * int(self._shape[2]), 5)),)
             self._scratch[nb] = got
         return got
+
+    def _step_blocks(self, nst):
+        """The whole-step kernel's blocks and scratch for numba's current thread count and ``nst`` stages:
+        ``(bounds, V, X, CG, F, SB, bad, rows)``.  A block computes its rows and HALO more on each side per later
+        stage, so a block has at least :data:`STEP_BLOCK_ROWS` rows (fewer blocks than threads on small grids); its
+        ``nst`` stage slots in SB hold its rows and ``HALO nst`` more on each side (at most the grid)."""
+        ny, nx = int(self._shape[1]), int(self._shape[0])
+        nb = self._step_nb or max(1, min(_numba.get_num_threads(), ny // STEP_BLOCK_ROWS))
+        got = self._step_scratch.get((nb, nst))
+        if got is None:
+            bounds = np.array([ny * b // nb for b in range(nb + 1)], dtype=np.int64)
+            most = int(np.max(np.diff(bounds)))
+            rows = min(most + 2 * self._halo * (nst - 1), ny) + 2 * self._halo
+            S = rows * (nx + 2 * self._xpad)
+            W = min(most + 2 * self._halo * nst, ny)  # rows of a stage slot: the first stage's input
+            got = (bounds, np.zeros((self._nv, nb * S)), np.zeros((2, nb * S)), np.zeros((4, nb * S)), np.zeros((8, nb * S)),
+                   np.zeros((4, nb * nst * W * nx)), np.zeros(nb, np.uint8), np.zeros((nst, ny, 7)))
+            self._step_scratch[nb, nst] = got
+        return got
+
+    def ssp_step(self, Q0, dt, stages, first=None, crit=None):
+        """One SSP step from Q0 in one compiled call (the 2D central kernel: every stage in one parallel region):
+        ``(Q, collisions per particle)``, the same values as the stage loop of
+        :meth:`granhydro.solver.simulation.Simulation._ssp_step`; or None: let that loop do the step (a stage
+        input invalid, or with ``crit = (n_floor, eps)`` a stage the positivity limiter would look at:
+        :meth:`untroubled`; then the next :data:`STEP_SKIP` calls return None at once).  ``first``: ``rhs(Q0)`` if
+        evaluated.  The result's scan is kept for :meth:`validate`."""
+        if self._step is None or len(stages) > 3:
+            return None
+        if self._step_skip > 0:  # trouble is rarely alone (a late-stage run limits most steps): the stage loop for a while
+            self._step_skip -= 1
+            return None
+        nst = len(stages)
+        Q0 = np.ascontiguousarray(Q0, dtype=float)
+        blk, V, X, CG, F, SB, bad, rows = self._step_blocks(nst)
+        # a = 0: the stage Q + dt dQ of combine (b = 1 there: the same values)
+        SA = np.array([a for a, b in stages])
+        SBB = np.array([b if a != 0.0 else 1.0 for a, b in stages])
+        out = np.empty_like(Q0)
+        st = self._st
+        dQ0 = first[0] if first is not None else Q0
+        if self._step(Q0, np.ascontiguousarray(dQ0, dtype=float), first is not None, self._chi, self._g, self._shape, self._dx,
+                      float(self.alpha), float(self.gamma), float(self.rhie_chow), 1.0 if self.transfer else 0.0, bool(self.cooling),
+                      self._phi_max, self._has_zu, True, V, X, CG, F, SB, SA, SBB, float(dt), out, bad, rows, st, blk,
+                      float(self.knudsen_length)):
+            self._step_skip = STEP_SKIP
+            return None
+        cpn = self.transport.collisions_per_nu
+        cstage = 0.0
+        for s, (a, b) in enumerate(stages):
+            se, sn, mn = st[s, 0], st[s, 1], st[s, 2]
+            if crit is not None and not (math.isfinite(se + sn) and mn > crit[0] and st[s, 4] > crit[1] * se / sn):
+                self._step_skip = STEP_SKIP
+                return None
+            rate = first[1] if (s == 0 and first is not None) else cpn * float(st[s, 5] / st[s, 6])
+            cstage = b * (cstage + dt * rate)  # the collision clock, as the stage loop
+        self._stats[:] = st[nst - 1, :5]
+        self._scanned = out
+        return out, cstage
 
     def _chi_g(self, n):
         phi = phi_from_n(n)
@@ -209,10 +294,10 @@ class CompiledModel(Model):
                 chi, g = self._chi, self._g
             else:
                 chi, g = self._chi_g(Q[0])
-            blk, V, X, CG, F, bad = self._blocks()
+            blk, V, X, CG, F, bad, *LR = self._blocks()
             flag = self._central(Q, chi, g, self._shape, self._dx, float(self.alpha), float(self.gamma), float(self.rhie_chow),
                                  1.0 if self.transfer else 0.0, bool(self.cooling), self._phi_max, self._has_zu, self._cs_chi,
-                                 V, X, CG, F, dQ, bad, self._lim, blk, float(self.knudsen_length))
+                                 V, X, CG, F, dQ, bad, self._lim, blk, float(self.knudsen_length), *LR)
         else:
             chi, g = self._chi_g(Q[0])
             flag = self._rhs(Q, chi, g, self._plus, self._minus, self._dx, self._comps, float(self.alpha), float(self.gamma),

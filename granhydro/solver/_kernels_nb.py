@@ -930,16 +930,17 @@ def _bind(py, arith_jit, zeta_u_jit, name, cap_jit=no_cap):
 
 
 def rhs_for(arith_jit, zeta_u_jit=None, knudsen=False):
-    """``(generic, central 2D, central 3D, 2D step)`` right-hand sides and the 2D whole-step kernel bound to other
-    jitted coefficient functions, or with the Knudsen cap (``knudsen``: :func:`capped`) (compiled, not cached,
-    each on its first call)."""
+    """``(generic, central 2D, central 3D, 2D step)``: the right-hand sides bound to other jitted coefficient
+    functions, or with the Knudsen cap (``knudsen``: :func:`capped`) (compiled, not cached, each on its first
+    call), and ``None`` for the 2D whole-step kernel: compiling a bound copy of it takes ~30 s in every process,
+    more than it saves on most runs, so these variants step with the stage loop on ``central2``."""
     zeta_u_jit = zeta_u_jit or no_zeta_u
     if arith_jit is arith and zeta_u_jit is zeta_u and not knudsen:
         return rhs, central2, central3, step2
     cap_jit = capped if knudsen else no_cap
-    return tuple(njit(**opts)(_bind(py, arith_jit, zeta_u_jit, py.__name__ + "_bound", cap_jit))
-                 for py, opts in ((_rhs_py, _OPTS), (_central2_py, _OPTS_CENTRAL), (_central3_py, _OPTS_CENTRAL),
-                                  (_step2_py, _OPTS_CENTRAL)))
+    return (*(njit(**opts)(_bind(py, arith_jit, zeta_u_jit, py.__name__ + "_bound", cap_jit))
+              for py, opts in ((_rhs_py, _OPTS), (_central2_py, _OPTS_CENTRAL), (_central3_py, _OPTS_CENTRAL))), None)
+
 
 
 @njit(cache=True, error_model="numpy")

@@ -180,7 +180,7 @@ class CompiledModel(Model):
             # the default closure's chi and g are computed in the kernel
             self._cs_chi = self.closure.kind is ContactClosure.CARNAHAN_STARLING
             self._chi = self._g = np.zeros(1)
-            if d == 2 and self._cs_chi:  # chi and g of every stage in the kernel: the whole step in one call
+            if d == 2 and self._cs_chi and step2 is not None:  # chi, g of every stage in the kernel: the whole step in one call
                 self._step = step2
                 self._step_scratch = {}  # (block count, stages) -> (block bounds, V, X, CG, F, SB, bad, rows): :meth:`_step_blocks`
                 self._st = np.zeros((3, 7))

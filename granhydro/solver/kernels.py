@@ -16,7 +16,8 @@ cells instead of whole-array numpy expressions.  Two kernels (``solver/_kernels_
   ring of RING planes, the step-limit terms taken per row); products with
   ``1/dx`` replace the divisions; the step-limit maxima come from the same fields;
 * the **whole-step kernel** ``step2`` (:meth:`CompiledModel.ssp_step`): in 2D with the Carnahan-Starling
-  closure, every stage of an SSP step, its update and its scan in one call and one parallel region
+  closure and the default transport set without the Knudsen cap (the kernels cached on disk; a bound copy
+  would compile for ~30 s in every process), every stage of an SSP step, its update and its scan in one call and one parallel region
   (each block recomputing HALO more rows per later stage); the central kernel's passes, so the stage
   loop's state bit for bit; a troubled stage or an invalid state goes back to the stage loop;
 * the **generic kernel** ``rhs`` for every other case (1D, a subset of the components, upwind/muscl

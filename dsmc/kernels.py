@@ -75,7 +75,8 @@ from numba import njit, prange
 __all__ = ["stream_and_sort", "cell_vmax", "neighbourhood_max", "ntc_stage", "seed_state", "warm_up",
            "homogeneous_stage", "ntc_cells_stage", "stream_and_sort_threaded", "enskog_stage_threaded",
            "unit_states", "THREAD_MIN_PARTICLES", "set_threads", "HOMOGENEOUS_GROUP", "enskog_stage",
-           "StreamPlan", "stream_counts", "stream_sort_planned", "ntc_stage_next", "EnskogWork"]
+           "StreamPlan", "stream_counts", "stream_sort_planned", "ntc_stage_next", "EnskogWork",
+           "enskog_stage_orthant"]
 
 #: particles per group of the homogeneous scene's threaded stage (3 x 8 x 32768 B = 768 KiB: in L2)
 HOMOGENEOUS_GROUP = 32768
@@ -1631,7 +1632,15 @@ class EnskogWork:
             self.Qe = np.empty((3, n_out))
             self.chib = np.empty(n_out)
             self.nb = np.empty(n_out)
+            self._orthant = None
         return self
+
+    def orthant_arrays(self, nc: int):
+        """``(F, tmp)``: the window maxima of :func:`enskog_stage_orthant` (per collision cell, its 4 ``Q`` columns) and
+        their scratch; made on the first call of that stage (the other stage does not need them)."""
+        if getattr(self, "_orthant", None) is None or self._orthant[0].shape[0] != nc:
+            self._orthant = (np.empty((nc, 4)), np.empty((nc, 4)))
+        return self._orthant
 
 
 def enskog_stage(base, v, x, start, count, inv_dx, shape, chi_cell, w_coll, dt, alpha, parent, coll_sums, record,
@@ -1680,6 +1689,434 @@ def enskog_stage(base, v, x, start, count, inv_dx, shape, chi_cell, w_coll, dt, 
                              coll_sums, bool(record), nstrips, stats, reverse)
     tot = stats.sum(axis=0)
     return (int(tot[0]), int(tot[1]), int(tot[2]), float(tot[3]), float(stats[:, 4].max()), omax)
+
+
+# --- the Enskog stage with per-collision-cell orthant bounds (what the engine calls) ---------------------------------
+# enskog_stage bounds the partner sums of a candidate (i, w) by the maxima M_k, nb over the output cells around i's
+# output cell: ~225 collision cells at 2.4 particles each in the cluster scene, 4x the partner cell's own sums on
+# average, so that 3 of 4 candidates fail at the partner-cell test.  enskog_stage_orthant takes the maxima over the
+# cells the contact point can reach from i's *collision* cell in the *orthant* of w: the contact point x_i - sigma w
+# lies, along each resolved axis a, in the cells [c_a - R_a, c_a] when w_a > 0 and [c_a, c_a + R_a] when w_a <= 0
+# (R_a = ceil(sigma / dx_a)), so per orthant a window of (R + 1)^d cells (25 in 2D at dx = 0.256 sigma, against 225):
+#
+#   sum_{j in cp, j != i} ((v_j - v_i).w)_+ <= sum_k |w_k| F_k(a(c, q(w))) + nb_c (-v_i.w)_+ ,   chi_m <= chib,
+#
+# F_k(a) the largest Q_k (as in enskog_stage: max(sum_j (v_jk)_+, sum_j (-v_jk)_+) of a cell) over the anchored window
+# [a, a + R] of cells (one separable pass, _orthant_window_max), a(c, q) the anchor of the orthant-q window of cell c,
+# nb_c the largest count over the 2^d windows of c and chib the largest chi around c's output cell (as before).  By
+# the reflection symmetry of |w_k|, each orthant holds 1/2^d of its integral: the partner term is drawn as i uniform
+# in c, (q, k) ~ F_k(a(c, q)), w ~ |w_k| (s = (e_k + w')/|e_k + w'|, w' uniform on the sphere, a random sign for an
+# unresolved k) reflected into orthant q; the particle term as in enskog_stage.  The acceptance is the exact partner
+# sum over the bound at (i, w), as before: only the candidate count changes.  During the step a collision that raises
+# a cell's Q_k raises F_k over the (R + 1)^d anchors whose windows hold the cell; candidate times are drawn one by one
+# at the current bound (memoryless), so the bound holds at every candidate by construction; `violations` counts any
+# candidate above it (round-off only).
+
+
+@njit(cache=True, nogil=True, parallel=True)
+def _orthant_window_max(Q, F, tmp, shape, R):
+    """``F[a, :]`` = the largest ``Q[c, :]`` over the collision cells ``c`` of the anchored window ``[a, a + R]`` along
+    each axis (periodic; the whole axis when ``R_a + 1 >= n_a``).  ``Q``, ``F``, ``tmp`` of shape ``(nc, 4)``;
+    separable: along x, then y, then z (the same values as over the window at once)."""
+    d = shape.shape[0]
+    nc = Q.shape[0]
+    cur = Q
+    for a in range(d):
+        na = shape[a]
+        inner = 1  # cells of the faster axes
+        for b in range(a):
+            inner *= shape[b]
+        outer = nc // (inner * na)
+        W = min(R[a], na - 1)
+        out = F if (d - 1 - a) % 2 == 0 else tmp  # the last pass writes F
+        for ui in prange(outer * na):
+            u = ui // na
+            i = ui - u * na
+            base = ui * inner
+            for r in range(inner):
+                o = base + r
+                m0 = cur[o, 0]
+                m1 = cur[o, 1]
+                m2 = cur[o, 2]
+                m3 = cur[o, 3]
+                for dd in range(1, W + 1):
+                    j = i + dd
+                    if j >= na:
+                        j -= na
+                    src = (u * na + j) * inner + r
+                    m0 = max(m0, cur[src, 0])
+                    m1 = max(m1, cur[src, 1])
+                    m2 = max(m2, cur[src, 2])
+                    m3 = max(m3, cur[src, 3])
+                out[o, 0] = m0
+                out[o, 1] = m1
+                out[o, 2] = m2
+                out[o, 3] = m3
+        cur = out
+
+
+@njit(inline="always")
+def _refresh_cell_orthant(v0, v1, v2, sp, start, count, cc, P, Qc, F, shape, W):
+    """After a collision changed a particle of collision cell ``cc``: its speed sum ``P[cc]`` and ``Q_k`` anew; where a
+    ``Q_k`` rose, ``F_k`` is raised to it over the anchors ``[cc - W, cc]`` whose windows hold the cell."""
+    s = start[cc]
+    n = count[cc]
+    Ps = 0.0
+    a0 = 0.0
+    b0 = 0.0
+    a1 = 0.0
+    b1 = 0.0
+    a2 = 0.0
+    b2 = 0.0
+    for p in range(s, s + n):
+        Ps += sp[p]
+        a0 += max(v0[p], 0.0)
+        b0 += max(-v0[p], 0.0)
+        a1 += max(v1[p], 0.0)
+        b1 += max(-v1[p], 0.0)
+        a2 += max(v2[p], 0.0)
+        b2 += max(-v2[p], 0.0)
+    P[cc] = Ps
+    q0 = max(a0, b0)
+    q1 = max(a1, b1)
+    q2 = max(a2, b2)
+    rose = q0 > Qc[cc, 0] or q1 > Qc[cc, 1] or q2 > Qc[cc, 2]
+    Qc[cc, 0] = q0
+    Qc[cc, 1] = q1
+    Qc[cc, 2] = q2
+    if not rose:
+        return
+    d = shape.shape[0]
+    nx = shape[0]
+    ny = shape[1] if d > 1 else 1
+    nz = shape[2] if d > 2 else 1
+    ix = cc % nx
+    iy = (cc // nx) % ny
+    iz = cc // (nx * ny)
+    wy = W[1] if d > 1 else 0
+    wz = W[2] if d > 2 else 0
+    for dz in range(wz + 1):
+        z = iz - dz
+        if z < 0:
+            z += nz
+        for dy in range(wy + 1):
+            y = iy - dy
+            if y < 0:
+                y += ny
+            row = (z * ny + y) * nx
+            for dx in range(W[0] + 1):
+                xx = ix - dx
+                if xx < 0:
+                    xx += nx
+                a = row + xx
+                if F[a, 0] < q0:
+                    F[a, 0] = q0
+                if F[a, 1] < q1:
+                    F[a, 1] = q1
+                if F[a, 2] < q2:
+                    F[a, 2] = q2
+
+
+@njit(inline="always")
+def cum_upto(fs, q):
+    """``fs[0] + ... + fs[q - 1]``."""
+    s = 0.0
+    for p in range(q):
+        s += fs[p]
+    return s
+
+
+@njit(nogil=True, cache=True)
+def _enskog_orthant_cells(rs, v, x, start, count, inv_dx, shape, chi_cell, w_coll, chib, vmax_o, F, Qc, P, sp, parent,
+                          W, dt, alpha, coll_sums, record, c0, c1, out, reverse=False):
+    """The Enskog candidates of collision cells ``c0 .. c1 - 1`` (whole rows of the slowest axis) with the orthant
+    bounds of the block comment above.  Adds (candidates, accepted, violations, energy) to ``out[0:4]``, raises
+    ``out[4]`` (max speed^2) and ``out[5]`` (omega_max at the start of each cell).  ``reverse``: the cells in
+    descending order.  The candidate times as in :func:`_enskog_local_cells` (one unit exponential carried along)."""
+    d = x.shape[0]
+    h = 0.5 * (1.0 + alpha)
+    e_coef = 0.25 * (1.0 - alpha * alpha)
+    two_pi = 2.0 * math.pi
+    nq = 1 << d
+    inv_nq = 1.0 / nq
+    cand = 0
+    acc = 0
+    viol = 0
+    energy = 0.0
+    vmax2 = out[4]
+    om = out[5]
+    v0 = v[0]
+    v1 = v[1]
+    v2 = v[2]
+    nx = shape[0]
+    ny = shape[1] if d > 1 else 1
+    nz = shape[2] if d > 2 else 1
+    wx = W[0]
+    wy = W[1] if d > 1 else 0
+    wz = W[2] if d > 2 else 0
+    anc = np.empty(8, dtype=np.int64)
+    fs = np.empty(8)
+    E = -math.log(1.0 - _uniform(rs))  # the unit exponential carried along the sweep
+    cfirst = c1 - 1 if reverse else c0
+    ix = cfirst % nx
+    iy = (cfirst // nx) % ny
+    iz = cfirst // (nx * ny)
+    for ci in range(c1 - c0):
+        if ci:  # the coordinates of the next cell of the sweep
+            if reverse:
+                ix -= 1
+                if ix < 0:
+                    ix = nx - 1
+                    iy -= 1
+                    if iy < 0:
+                        iy = ny - 1
+                        iz -= 1
+            else:
+                ix += 1
+                if ix == nx:
+                    ix = 0
+                    iy += 1
+                    if iy == ny:
+                        iy = 0
+                        iz += 1
+        c = c1 - 1 - ci if reverse else c0 + ci
+        Nc = count[c]
+        if Nc == 0:
+            continue
+        s0 = start[c]
+        o = parent[c]
+        chb = chib[o]
+        kw = two_pi * w_coll * chb
+        lx = ix - wx
+        if lx < 0:
+            lx += nx
+        ly = iy - wy
+        if ly < 0:
+            ly += ny
+        lz = iz - wz
+        if lz < 0:
+            lz += nz
+        for q in range(nq):  # anchor of the orthant-q window (bit a of q set: w_a > 0, cells below along a)
+            ax = lx if q & 1 else ix
+            ay = ly if q & 2 else iy
+            az = lz if q & 4 else iz
+            anc[q] = (az * ny + ay) * nx + ax
+        nbc = 0.0
+        for q in range(nq):
+            if F[anc[q], 3] > nbc:
+                nbc = F[anc[q], 3]
+        qn = 0.25 * nbc
+        dirty = True
+        first = True
+        A = 0.0
+        sf = 0.0
+        t = 0.0
+        while True:
+            if dirty:  # the cell's bound sums (anew after a collision: F and P may have risen)
+                sf = 0.0
+                for q in range(nq):
+                    a = anc[q]
+                    fs[q] = F[a, 0] + F[a, 1] + F[a, 2]
+                    sf += fs[q]
+                A = 0.5 * Nc * sf * inv_nq
+                dirty = False
+            tot = A + qn * P[c]
+            lam = kw * tot
+            if first:
+                first = False
+                r = 2.0 * kw * (0.5 * sf * inv_nq + qn * vmax_o[o]) * dt
+                if r > om:
+                    om = r
+            if not lam > 0.0:
+                break
+            budget = lam * (dt - t)
+            if not E < budget:  # no further candidate in this cell: the rest of E carries on
+                E -= budget
+                break
+            t += E / lam
+            E = -math.log(1.0 - _uniform(rs))
+            cand += 1
+            u = _uniform(rs) * tot
+            ra, rb, qq, r2 = _marsaglia(rs)
+            if u < A:  # partner term: i uniform, then (q, k) ~ F_k(a(c, q)), w ~ |w_k| reflected into orthant q
+                r = u / A * Nc
+                k = int(r)
+                if k >= Nc:
+                    k = Nc - 1
+                i = s0 + k
+                r = (r - k) * 2.0 * sf
+                sg = 1.0
+                if r >= sf:
+                    sg = -1.0
+                    r -= sf
+                qs = 0  # the orthant: branch-free over the cumulative sums
+                cum = 0.0
+                for q in range(nq - 1):
+                    cum += fs[q]
+                    qs += r >= cum
+                if qs:
+                    r -= cum_upto(fs, qs)
+                a = anc[qs]
+                f0 = F[a, 0]
+                kk = (r >= f0) + (r >= f0 + F[a, 1])
+                w0 = ra * r2 + (sg if kk == 0 else 0.0)
+                w1 = rb * r2 + (sg if kk == 1 else 0.0)
+                w2 = 1.0 - 2.0 * qq + (sg if kk == 2 else 0.0)
+                # into orthant qs (the resolved axes only)
+                w0 = math.copysign(w0, 1.0 if qs & 1 else -1.0)
+                if d > 1:
+                    w1 = math.copysign(w1, 1.0 if qs & 2 else -1.0)
+                if d > 2:
+                    w2 = math.copysign(w2, 1.0 if qs & 4 else -1.0)
+            else:  # particle term: i ~ |v_i|, w ~ (-v_i^.w)_+
+                tgt = (u - A) / qn
+                i = s0 + Nc - 1
+                run = 0.0
+                for p in range(s0, s0 + Nc):
+                    run += sp[p]
+                    if tgt < run:
+                        i = p
+                        break
+                e = sp[i]
+                if not e > 0.0:
+                    continue
+                w0 = ra * r2 - v0[i] / e
+                w1 = rb * r2 - v1[i] / e
+                w2 = 1.0 - 2.0 * qq - v2[i] / e
+            wn = math.sqrt(w0 * w0 + w1 * w1 + w2 * w2)
+            if not wn > 0.0:
+                continue
+            wn = 1.0 / wn
+            w0 *= wn
+            w1 *= wn
+            w2 *= wn
+            q = (w0 > 0.0) + 2 * ((w1 > 0.0) and d > 1) + 4 * ((w2 > 0.0) and d > 2)
+            a = anc[q]
+            viw = v0[i] * w0 + v1[i] * w1 + v2[i] * w2
+            pv = max(-viw, 0.0)
+            bw = chb * (abs(w0) * F[a, 0] + abs(w1) * F[a, 1] + abs(w2) * F[a, 2] + nbc * pv)
+            ua = _uniform(rs) * bw
+            cp = _cell_at(x, i, 1.0, w0, w1, w2, inv_dx, shape, d)
+            # the partner cell's own sums (current; one cache line): a tighter bound, tested before its particles
+            if not ua < chb * (abs(w0) * Qc[cp, 0] + abs(w1) * Qc[cp, 1] + abs(w2) * Qc[cp, 2] + Qc[cp, 3] * pv):
+                continue
+            ncp = count[cp]
+            sc = start[cp]
+            sraw = 0.0
+            for p in range(sc, sc + ncp):
+                e = v0[p] * w0 + v1[p] * w1 + v2[p] * w2 - viw
+                if e > 0.0 and p != i:
+                    sraw += e
+            if not sraw > 0.0:
+                continue
+            cm = _cell_at(x, i, 0.5, w0, w1, w2, inv_dx, shape, d)
+            chim = chi_cell[cm]
+            S = chim * sraw
+            if S > bw:
+                viol += 1
+            if not ua < S:
+                continue
+            tgt = ua / chim
+            j = -1
+            run = 0.0
+            for p in range(sc, sc + ncp):
+                e = v0[p] * w0 + v1[p] * w1 + v2[p] * w2 - viw
+                if e > 0.0 and p != i:
+                    j = p
+                    run += e
+                    if tgt < run:
+                        break
+            gw = viw - (v0[j] * w0 + v1[j] * w1 + v2[j] * w2)
+            f = h * gw
+            if record:
+                Gs = 0.5 * ((v0[i] + v0[j]) * w0 + (v1[i] + v1[j]) * w1 + (v2[i] + v2[j]) * w2)
+            sa, sb = _collide_pair(v0, v1, v2, i, j, f, w0, w1, w2)
+            sp[i] = math.sqrt(sa)
+            sp[j] = math.sqrt(sb)
+            if sa > vmax2:
+                vmax2 = sa
+            if sb > vmax2:
+                vmax2 = sb
+            _refresh_cell_orthant(v0, v1, v2, sp, start, count, c, P, Qc, F, shape, W)
+            if cp != c:
+                _refresh_cell_orthant(v0, v1, v2, sp, start, count, cp, P, Qc, F, shape, W)
+            dirty = True
+            acc += 1
+            energy += e_coef * gw * gw
+            if record:
+                _record_transfer(coll_sums, parent[c], parent[cp], f, w0, w1, w2, Gs)
+    out[0] += cand
+    out[1] += acc
+    out[2] += viol
+    out[3] += energy
+    out[4] = vmax2
+    out[5] = om
+
+
+@njit(cache=True, nogil=True, parallel=True)
+def _enskog_orthant_strips(states, v, x, start, count, inv_dx, shape, chi_cell, w_coll, chib, vmax_o, F, Qc, P, sp,
+                           parent, W, dt, alpha, coll_sums, record, nstrips, stats, reverse):
+    nc = count.shape[0]
+    rows_per = shape[x.shape[0] - 1]
+    stride = nc // rows_per
+    ncol = 1 if nstrips == 1 else 2
+    for cc in range(ncol):
+        colour = ncol - 1 - cc if reverse else cc  # reversed: the mirror image (nstrips is even: colours swap)
+        for k in prange((nstrips - colour + ncol - 1) // ncol):
+            sidx = colour + ncol * k
+            rs = states[sidx]
+            c0 = (sidx * rows_per // nstrips) * stride
+            c1 = ((sidx + 1) * rows_per // nstrips) * stride
+            _enskog_orthant_cells(rs, v, x, start, count, inv_dx, shape, chi_cell, w_coll, chib, vmax_o, F, Qc, P, sp,
+                                  parent, W, dt, alpha, coll_sums, record, c0, c1, stats[sidx], reverse)
+
+
+def orthant_reach(inv_dx) -> np.ndarray:
+    """``R_a = ceil(sigma / dx_a)`` per axis: the collision cells a contact point can lie from its particle's cell."""
+    return np.array([int(math.ceil(float(i) - 1e-12)) for i in inv_dx], dtype=np.int64)
+
+
+def enskog_stage_orthant(base, v, x, start, count, inv_dx, shape, chi_cell, w_coll, dt, alpha, parent, coll_sums,
+                         record, out_shape, out_dx, subcells=1, work=None):
+    """The Enskog collision stage with per-collision-cell orthant bounds (the block comment above
+    :func:`_orthant_window_max`): the law of :func:`enskog_stage` (contact-point partner uniform in its collision cell,
+    ``chi`` at the midpoint cell, ``j == i`` refused, the partner cell summed exactly), with bounds taken over the
+    ``(R + 1)^d`` cells the contact point can reach in the orthant of ``w`` instead of over the output cells around.
+    Same arguments and returns as :func:`enskog_stage` (``out_shape``/``out_dx``: the output grid, whose cells within
+    ``ceil(sigma / dx_out)`` bound ``chi`` at the midpoint).
+
+    Threaded over strips of collision rows along the slowest axis in two colours, each at least
+    ``max(3 R, 2 R + subcells) + 1`` rows high (a partner lies within ``R`` rows, a raised window anchor ``R`` rows
+    below it, and the output cells of the partners of two strips of one colour stay apart), each strip on its own
+    random sub-stream (the result does not depend on the number of threads); the sweep direction a coin per call
+    (:func:`enskog_stage`)."""
+    d = x.shape[0]
+    nc = count.shape[0]
+    N = v.shape[1]
+    oshape = np.array(out_shape, dtype=np.int64)
+    n_out = int(np.prod(oshape))
+    Ro = np.array([int(math.ceil(1.0 / float(h) - 1e-12)) for h in out_dx], dtype=np.int64)
+    R = orthant_reach(inv_dx)
+    W = np.minimum(R, np.asarray(shape, dtype=np.int64) - 1)
+    rows = int(shape[d - 1])
+    Rs = int(R[d - 1])
+    nstrips = _strip_count(rows, max(3 * Rs, 2 * Rs + int(subcells)) + 1)
+    stats = np.zeros((nstrips, 6))
+    reverse = _sweep_reversed(base)
+    with _Threads(N) as threads:
+        w = (EnskogWork() if work is None else work).arrays(N, nc, n_out, max(1, min(int(threads), nc)))
+        F, Ftmp = w.orthant_arrays(nc)
+        _enskog_cell_sums(v, start, count, chi_cell, parent, w.sp, w.P, w.Q, w.part)
+        _reduce_max(w.part, w.own)
+        _out_neighbourhood(w.own, w.nbh, oshape, Ro, False, w.tmp)
+        w.chib[:] = w.nbh[4]
+        w.nb[:] = w.own[5]  # the largest speed of each output cell (omega_max)
+        _orthant_window_max(w.Q, F, Ftmp, np.asarray(shape, dtype=np.int64), W)
+        _enskog_orthant_strips(unit_states(base, nstrips), v, x, start, count, inv_dx, shape, chi_cell, float(w_coll),
+                               w.chib, w.nb, F, w.Q, w.P, w.sp, parent, W, float(dt), float(alpha), coll_sums,
+                               bool(record), nstrips, stats, reverse)
+    tot = stats.sum(axis=0)
+    return (int(tot[0]), int(tot[1]), int(tot[2]), float(tot[3]), float(stats[:, 4].max()), float(stats[:, 5].max()))
 
 
 def set_threads(n: int | None = None) -> int:

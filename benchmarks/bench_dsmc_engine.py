@@ -30,6 +30,13 @@ tree's engine (the phase functions it has), for a before/after in one session.
     python benchmarks/bench_dsmc_engine.py [--quick] [--step 0.1] [--sizes 1e4,1e5,1e6,4e6] [--numpy-max 1e6]
     python benchmarks/bench_dsmc_engine.py --kinds dilute_2d --sizes 1e4,1e5,1e6,4e6   # the dilute rows only
     python benchmarks/bench_dsmc_engine.py --kinds cluster_2d --sizes 1e6   # the issue-16 Enskog row and its profile
+    python benchmarks/bench_dsmc_engine.py --kinds cluster_2d --sizes 1e6 --baseline-tree /tmp/base --pairs 3
+
+``--baseline-tree DIR`` (a directory holding another tree's ``dsmc`` and ``granhydro`` packages, e.g.
+``git archive <commit> dsmc granhydro | tar -x -C DIR``): for each N, the cluster_2d profile of that tree and
+of this one, alternately ``--pairs`` times, each in its own process (the baseline through ``PYTHONPATH``), and
+the ratio of their collisions per CPU second per pair and the median: old against new in the same session,
+interleaved, so a load change hits both.
 """
 from __future__ import annotations
 
@@ -264,6 +271,31 @@ def cluster_profile(N: int, step: float, budget_s: float) -> dict:
     return out
 
 
+def cluster_versus(tree: str, N: int, step: float, budget: float, pairs: int) -> list[tuple[dict, dict]]:
+    """The cluster_2d profile row of the tree ``tree`` (``PYTHONPATH``) and of this one, alternately, ``pairs`` times,
+    each in a fresh process: ``[(old, new), ...]``, each a dict of the profile's columns."""
+    import subprocess
+    import sys
+
+    cols = ("sort", "bounds", "sweep", "walk", "smooth", "chi", "cells", "rest", "total", "coll_per_step",
+            "cand_per_coll", "coll_s")
+    cmd = [sys.executable, os.path.abspath(__file__), "--kinds", "cluster_2d", "--sizes", str(N), "--profile-only",
+           "--step", str(step), "--budget", str(budget)]
+
+    def row(env_path):
+        env = dict(os.environ)
+        if env_path:
+            env["PYTHONPATH"] = os.path.abspath(env_path) + (os.pathsep + env["PYTHONPATH"] if env.get("PYTHONPATH") else "")
+        else:
+            env.pop("PYTHONPATH", None)
+        out = subprocess.run(cmd, env=env, capture_output=True, text=True, check=True).stdout
+        line = [ln for ln in out.splitlines() if ln.strip() and not ln.startswith("#") and "|" in ln][-1]
+        nums = [float(t) for t in line.replace("|", " ").split()[1:]]
+        return dict(zip(cols, nums))
+
+    return [(row(tree), row(None)) for _ in range(pairs)]
+
+
 def main() -> None:
     warnings.simplefilter("ignore")  # the automatic cells' CellSizeWarning of the small boxes, once per step
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
@@ -276,6 +308,10 @@ def main() -> None:
     ap.add_argument("--no-stages", dest="stages", action="store_false",
                     help="skip the dilute_2d stage timing and the two-stage comparison, and the cluster_2d step profile")
     ap.add_argument("--profile-only", action="store_true", help="only the per-phase profiles (no rate rows)")
+    ap.add_argument("--baseline-tree", default=None,
+                    help="a directory with another tree's dsmc and granhydro: its cluster_2d profile against this one's, "
+                         "alternately (each N), and the ratio")
+    ap.add_argument("--pairs", type=int, default=3, help="with --baseline-tree: old/new pairs per N (default 3)")
     args = ap.parse_args()
     sizes = [int(float(s)) for s in (args.sizes or ("1e4,1e5" if args.quick else "1e4,1e5,1e6,4e6")).split(",")]
     import numba
@@ -320,6 +356,21 @@ def main() -> None:
                   f"{r['walk']:6.1f} {r.get('smoothed', 0):6.1f} {r.get('chi', 0):5.1f} {r.get('cells', 0):5.1f} "
                   f"{r['rest']:5.1f} | {r['total']:6.1f} {r['coll_per_step']:9.0f} {r['cand_per_coll']:9.1f} "
                   f"{r['coll_s']:9.3g}", flush=True)
+    if args.baseline_tree and "cluster_2d" in args.kinds.split(","):
+        print(f"# cluster_2d (Enskog), 1 thread, CPU ms per step and collisions per CPU second: the tree "
+              f"{args.baseline_tree} (old) and this one (new), alternately, each in its own process; new/old per pair")
+        print(f"{'N':>8s} {'pair':>4s} | {'old total':>9s} {'sweep':>6s} {'bounds':>6s} {'cand/coll':>9s} {'coll/s':>9s} | "
+              f"{'new total':>9s} {'sweep':>6s} {'bounds':>6s} {'cand/coll':>9s} {'coll/s':>9s} | {'new/old':>7s}")
+        for N in sizes:
+            res = cluster_versus(args.baseline_tree, N, args.step, args.budget, args.pairs)
+            ratios = []
+            for k, (a, b) in enumerate(res):
+                ratios.append(b["coll_s"] / a["coll_s"])
+                print(f"{N:8.0e} {k:4d} | {a['total']:9.1f} {a['sweep']:6.1f} {a['bounds']:6.1f} {a['cand_per_coll']:9.2f} "
+                      f"{a['coll_s']:9.3g} | {b['total']:9.1f} {b['sweep']:6.1f} {b['bounds']:6.1f} "
+                      f"{b['cand_per_coll']:9.2f} {b['coll_s']:9.3g} | {ratios[-1]:7.3f}", flush=True)
+            print(f"{N:8.0e} median new/old {float(np.median(ratios)):.3f} (range {min(ratios):.3f}-{max(ratios):.3f})",
+                  flush=True)
     load = os.getloadavg() if hasattr(os, "getloadavg") else (float("nan"),) * 3
     print(f"# load average {load[0]:.1f} {load[1]:.1f} {load[2]:.1f} at the end")
 

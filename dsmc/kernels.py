@@ -1216,8 +1216,9 @@ def enskog_stage_threaded(base, v, x, start, count, inv_dx, shape, chi_cell, w_c
 # the maxima of Q_k, of the count and of chi over the collision cells of the output cells within
 # ceil(sigma / dx_out) of the particle's output cell (as neighbourhood_max).  Integrated over w the bound
 # is 2 pi w_coll chib (sum_k M_k / 2 + nb |v_i| / 4) per particle: the partner term is drawn as i uniform,
-# k ~ M_k, w ~ |w_k|; the particle term as i ~ |v_i|, w ~ (-v_i^.w)_+ (both with s = (a + w')/|a + w'|,
-# w' uniform on the sphere).  A candidate is accepted with chi_m sum_j ((v_j - v_i).w)_+ / (chib bw(i, w))
+# k ~ M_k, w ~ |w_k| (Malley: a point uniform in the unit disc lifted to the hemisphere about +-e_k, no
+# normalisation); the particle term as i ~ |v_i|, w ~ (-v_i^.w)_+ (s = (a + w')/|a + w'|, a = -v_i^, w' uniform
+# on the sphere; both cosine laws about their axis).  A candidate is accepted with chi_m sum_j ((v_j - v_i).w)_+ / (chib bw(i, w))
 # and its partner j drawn in proportion to its term: the partner cell's sum is exact (no count or speed
 # maximum in the acceptance).  During the step the M_k are raised in place (over the neighbourhood of a
 # cell's output cell) when a collision raises a cell's Q_k above them, the speed sums P(c) are kept
@@ -1227,63 +1228,90 @@ def enskog_stage_threaded(base, v, x, start, count, inv_dx, shape, chi_cell, w_c
 
 @njit(cache=True, nogil=True, parallel=True)
 def _enskog_cell_sums(v, start, count, chi_cell, parent, sp, P, Q, part):
-    """Per particle its speed ``sp`` (a flat pass: vectorised); then per collision cell the speed sum ``P`` and
-    ``Q[c, k]`` (see the block comment; ``Q[c, 3]`` the count, beside them in memory); per output cell, in
-    ``part[ch]`` for the cell chunk ``ch`` (one per thread, reduced by :func:`_reduce_max`), the largest ``Q[k]``
-    (rows 0-2), count (3), chi (4) and speed (5) of its collision cells."""
+    """Per particle its speed ``sp``; per collision cell the speed sum ``P`` and ``Q[c, k]`` (see the block comment;
+    ``Q[c, 3]`` the count, beside them in memory); per output cell, in ``part[ch]`` for the cell chunk ``ch`` (one per
+    thread, reduced by :func:`_reduce_max`), the largest ``Q[k]`` (rows 0-2), count (3), chi (4) and speed (5) of its
+    collision cells.  One pass over the particles (in cell order); ``Q_k = (sum_j |v_jk| + |sum_j v_jk|) / 2``, which
+    is ``max(sum_j (v_jk)_+, sum_j (-v_jk)_+)``; the output-cell maxima are kept in registers over a run of cells
+    of one output cell (consecutive along x)."""
     v0 = v[0]
     v1 = v[1]
     v2 = v[2]
     nch = part.shape[0]
     nc = count.shape[0]
-    N = sp.shape[0]
-    for ch in prange(nch):
-        for p in range(ch * N // nch, (ch + 1) * N // nch):
-            sp[p] = math.sqrt(v0[p] * v0[p] + v1[p] * v1[p] + v2[p] * v2[p])
     for ch in prange(nch):
         pm = part[ch]
         pm[:, :] = 0.0
-        for c in range(ch * nc // nch, (ch + 1) * nc // nch):
+        c0 = ch * nc // nch
+        c1 = (ch + 1) * nc // nch
+        o_run = parent[c0] if c1 > c0 else 0
+        r0 = 0.0
+        r1 = 0.0
+        r2 = 0.0
+        r3 = 0.0
+        r4 = 0.0
+        r5 = 0.0
+        for c in range(c0, c1):
+            o = parent[c]
+            if o != o_run:  # flush the run of the previous output cell
+                pm[0, o_run] = max(pm[0, o_run], r0)
+                pm[1, o_run] = max(pm[1, o_run], r1)
+                pm[2, o_run] = max(pm[2, o_run], r2)
+                pm[3, o_run] = max(pm[3, o_run], r3)
+                pm[4, o_run] = max(pm[4, o_run], r4)
+                pm[5, o_run] = max(pm[5, o_run], r5)
+                o_run = o
+                r0 = 0.0
+                r1 = 0.0
+                r2 = 0.0
+                r3 = 0.0
+                r4 = 0.0
+                r5 = 0.0
             s = start[c]
             n = count[c]
             Ps = 0.0
             vm = 0.0
+            s0 = 0.0
             a0 = 0.0
-            b0 = 0.0
+            s1 = 0.0
             a1 = 0.0
-            b1 = 0.0
+            s2 = 0.0
             a2 = 0.0
-            b2 = 0.0
             for p in range(s, s + n):
                 x0 = v0[p]
                 x1 = v1[p]
                 x2 = v2[p]
-                e = sp[p]
+                e = math.sqrt(x0 * x0 + x1 * x1 + x2 * x2)
+                sp[p] = e
                 Ps += e
                 vm = max(vm, e)
-                a0 += max(x0, 0.0)
-                b0 += max(-x0, 0.0)
-                a1 += max(x1, 0.0)
-                b1 += max(-x1, 0.0)
-                a2 += max(x2, 0.0)
-                b2 += max(-x2, 0.0)
+                s0 += x0
+                a0 += abs(x0)
+                s1 += x1
+                a1 += abs(x1)
+                s2 += x2
+                a2 += abs(x2)
             P[c] = Ps
-            q0 = max(a0, b0)
-            q1 = max(a1, b1)
-            q2 = max(a2, b2)
+            q0 = 0.5 * (a0 + abs(s0))
+            q1 = 0.5 * (a1 + abs(s1))
+            q2 = 0.5 * (a2 + abs(s2))
             Q[c, 0] = q0
             Q[c, 1] = q1
             Q[c, 2] = q2
             Q[c, 3] = n
-            o = parent[c]
-            pm[4, o] = max(pm[4, o], chi_cell[c])  # every cell's chi, empty or not: a midpoint may lie in any
-            if n == 0:
-                continue
-            pm[0, o] = max(pm[0, o], q0)
-            pm[1, o] = max(pm[1, o], q1)
-            pm[2, o] = max(pm[2, o], q2)
-            pm[3, o] = max(pm[3, o], float(n))
-            pm[5, o] = max(pm[5, o], vm)
+            r4 = max(r4, chi_cell[c])  # every cell's chi, empty or not: a midpoint may lie in any
+            r0 = max(r0, q0)
+            r1 = max(r1, q1)
+            r2 = max(r2, q2)
+            r3 = max(r3, float(n))
+            r5 = max(r5, vm)
+        if c1 > c0:
+            pm[0, o_run] = max(pm[0, o_run], r0)
+            pm[1, o_run] = max(pm[1, o_run], r1)
+            pm[2, o_run] = max(pm[2, o_run], r2)
+            pm[3, o_run] = max(pm[3, o_run], r3)
+            pm[4, o_run] = max(pm[4, o_run], r4)
+            pm[5, o_run] = max(pm[5, o_run], r5)
 
 
 @njit(cache=True, nogil=True)
@@ -1471,6 +1499,7 @@ def _enskog_local_cells(rs, v, x, start, count, inv_dx, shape, chi_cell, w_coll,
             E = -math.log(1.0 - _uniform(rs))
             cand += 1
             u = _uniform(rs) * tot
+            ra, rb, q, r2 = _marsaglia(rs)
             if u < A:  # partner term: i uniform, then k ~ M_k and a random sign from the same uniform
                 r = u / A * Nc
                 k = int(r)
@@ -1478,19 +1507,22 @@ def _enskog_local_cells(rs, v, x, start, count, inv_dx, shape, chi_cell, w_coll,
                     k = Nc - 1
                 i = s0 + k
                 r = (r - k) * 2.0 * ms
-                sg = 1.0
+                hz = 0.5 * r2  # w ~ |w_k|: (ra, rb) uniform in the disc lifted to the hemisphere about +-e_k (Malley)
                 if r >= ms:
-                    sg = -1.0
+                    hz = -hz
                     r -= ms
-                a0 = 0.0
-                a1 = 0.0
-                a2 = 0.0
                 if r < m0:
-                    a0 = sg
+                    w0 = hz
+                    w1 = ra
+                    w2 = rb
                 elif r < m0 + m1:
-                    a1 = sg
+                    w0 = ra
+                    w1 = hz
+                    w2 = rb
                 else:
-                    a2 = sg
+                    w0 = ra
+                    w1 = rb
+                    w2 = hz
             else:  # particle term: i ~ |v_i|, w ~ (-v_i^.w)_+
                 tgt = (u - A) / qn
                 i = s0 + Nc - 1
@@ -1503,20 +1535,16 @@ def _enskog_local_cells(rs, v, x, start, count, inv_dx, shape, chi_cell, w_coll,
                 e = sp[i]
                 if not e > 0.0:
                     continue
-                a0 = -v0[i] / e
-                a1 = -v1[i] / e
-                a2 = -v2[i] / e
-            ra, rb, q, r2 = _marsaglia(rs)
-            w0 = a0 + ra * r2
-            w1 = a1 + rb * r2
-            w2 = a2 + 1.0 - 2.0 * q
-            wn = math.sqrt(w0 * w0 + w1 * w1 + w2 * w2)
-            if not wn > 0.0:
-                continue
-            wn = 1.0 / wn
-            w0 *= wn
-            w1 *= wn
-            w2 *= wn
+                w0 = ra * r2 - v0[i] / e
+                w1 = rb * r2 - v1[i] / e
+                w2 = 1.0 - 2.0 * q - v2[i] / e
+                wn = math.sqrt(w0 * w0 + w1 * w1 + w2 * w2)
+                if not wn > 0.0:
+                    continue
+                wn = 1.0 / wn
+                w0 *= wn
+                w1 *= wn
+                w2 *= wn
             viw = v0[i] * w0 + v1[i] * w1 + v2[i] * w2
             bw = chb * (abs(w0) * m0 + abs(w1) * m1 + abs(w2) * m2 + nbc * max(-viw, 0.0))
             ua = _uniform(rs) * bw
@@ -1528,10 +1556,9 @@ def _enskog_local_cells(rs, v, x, start, count, inv_dx, shape, chi_cell, w_coll,
             ncp = count[cp]
             sc = start[cp]
             sraw = 0.0
-            for p in range(sc, sc + ncp):
-                e = v0[p] * w0 + v1[p] * w1 + v2[p] * w2 - viw
-                if e > 0.0 and p != i:
-                    sraw += e
+            for p in range(sc, sc + ncp):  # branch-free: half the terms are negative, unpredictably
+                e = max(v0[p] * w0 + v1[p] * w1 + v2[p] * w2 - viw, 0.0)
+                sraw += e if p != i else 0.0
             if not sraw > 0.0:
                 continue
             cm = _cell_at(x, i, 0.5, w0, w1, w2, inv_dx, shape, d)

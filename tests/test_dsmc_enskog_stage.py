@@ -300,9 +300,10 @@ def test_reused_work_arrays_carry_nothing_between_calls(K, conf):
     oshape, odx = (OUT, OUT), (L / OUT, L / OUT)
     ids = np.arange(OUT * OUT)
     nbh = lambda a: K.neighbourhood_max(a, ids, oshape, odx)  # noqa: E731
-    # the bounds at the start of the step (the work arrays keep them: only their copy M is raised during the step)
+    # the bounds at the start of the step (the work arrays keep them: only their copy M is raised during the step);
+    # the stage sums Q_k as (sum |v_k| + |sum v_k|) / 2: the same value to round-off
     for k in range(3):
-        assert np.array_equal(work.nbh[k], nbh(own(Q[k])))
+        np.testing.assert_allclose(work.nbh[k], nbh(own(Q[k])), rtol=1e-13)
     assert np.array_equal(work.nbh[3], nbh(own(count.astype(float))))
     assert np.array_equal(work.nbh[4], nbh(own(c["chi"])))  # over every cell, the empty ones too
     M = sum(nbh(own(Q[k])) for k in range(3))

@@ -1511,18 +1511,10 @@ def _enskog_local_cells(rs, v, x, start, count, inv_dx, shape, chi_cell, w_coll,
                 if r >= ms:
                     hz = -hz
                     r -= ms
-                if r < m0:
-                    w0 = hz
-                    w1 = ra
-                    w2 = rb
-                elif r < m0 + m1:
-                    w0 = ra
-                    w1 = hz
-                    w2 = rb
-                else:
-                    w0 = ra
-                    w1 = rb
-                    w2 = hz
+                k = (r >= m0) + (r >= m0 + m1)  # the axis, without branches (selects below)
+                w0 = hz if k == 0 else ra
+                w1 = hz if k == 1 else (ra if k == 0 else rb)
+                w2 = hz if k == 2 else rb
             else:  # particle term: i ~ |v_i|, w ~ (-v_i^.w)_+
                 tgt = (u - A) / qn
                 i = s0 + Nc - 1

@@ -1508,22 +1508,21 @@ def _enskog_local_cells(rs, v, x, start, count, inv_dx, shape, chi_cell, w_coll,
                 i = s0 + k
                 r = (r - k) * 2.0 * ms
                 hz = 0.5 * r2  # w ~ |w_k|: (ra, rb) uniform in the disc lifted to the hemisphere about +-e_k (Malley)
-                if r >= ms:
-                    hz = -hz
-                    r -= ms
+                neg = r >= ms
+                hz = -hz if neg else hz
+                r = r - ms if neg else r
                 k = (r >= m0) + (r >= m0 + m1)  # the axis, without branches (selects below)
                 w0 = hz if k == 0 else ra
                 w1 = hz if k == 1 else (ra if k == 0 else rb)
                 w2 = hz if k == 2 else rb
             else:  # particle term: i ~ |v_i|, w ~ (-v_i^.w)_+
                 tgt = (u - A) / qn
-                i = s0 + Nc - 1
+                kk = 0  # the first particle whose running speed sum passes tgt, counted without a branch
                 run = 0.0
                 for p in range(s0, s0 + Nc):
                     run += sp[p]
-                    if tgt < run:
-                        i = p
-                        break
+                    kk += tgt >= run
+                i = s0 + min(kk, Nc - 1)
                 e = sp[i]
                 if not e > 0.0:
                     continue

@@ -1217,10 +1217,10 @@ def enskog_stage_threaded(base, v, x, start, count, inv_dx, shape, chi_cell, w_c
 # ceil(sigma / dx_out) of the particle's output cell (as neighbourhood_max).  Integrated over w the bound
 # is 2 pi w_coll chib (sum_k M_k / 2 + nb |v_i| / 4) per particle: the partner term is drawn as i uniform,
 # k ~ M_k, w ~ |w_k| (Malley: a point uniform in the unit disc lifted to the hemisphere about +-e_k, no
-# normalisation); the particle term as i ~ |v_i|, w ~ (-v_i^.w)_+ (s = (a + w')/|a + w'|, a = -v_i^, w' uniform
-# on the sphere; both cosine laws about their axis).  A candidate is accepted with chi_m sum_j ((v_j - v_i).w)_+ / (chib bw(i, w))
-# and its partner j drawn in proportion to its term: the partner cell's sum is exact (no count or speed
-# maximum in the acceptance).  During the step the M_k are raised in place (over the neighbourhood of a
+# normalisation); the particle term as i ~ |v_i|, w ~ (-v_i^.w)_+ (s = (a + w')/|a + w'|, a = -v_i^, w'
+# uniform on the sphere; both cosine laws about their axis).  A candidate is accepted with
+# chi_m sum_j ((v_j - v_i).w)_+ / (chib bw(i, w)) and its partner j drawn in proportion to its term: the
+# partner cell's sum is exact (no count or speed maximum in the acceptance).  During the step the M_k are raised in place (over the neighbourhood of a
 # cell's output cell) when a collision raises a cell's Q_k above them, the speed sums P(c) are kept
 # current, and candidate times are drawn one by one at the current bound (memoryless): the bound holds at
 # every candidate by construction; `violations` counts any candidate above it (round-off only).

@@ -288,7 +288,10 @@ def cluster_versus(tree: str, N: int, step: float, budget: float, pairs: int) ->
             env["PYTHONPATH"] = os.path.abspath(env_path) + (os.pathsep + env["PYTHONPATH"] if env.get("PYTHONPATH") else "")
         else:
             env.pop("PYTHONPATH", None)
-        out = subprocess.run(cmd, env=env, capture_output=True, text=True, check=True).stdout
+        proc = subprocess.run(cmd, env=env, capture_output=True, text=True)
+        if proc.returncode:
+            raise RuntimeError(f"{' '.join(cmd)} (PYTHONPATH={env.get('PYTHONPATH', '')}) failed:\n{proc.stderr[-2000:]}")
+        out = proc.stdout
         line = [ln for ln in out.splitlines() if ln.strip() and not ln.startswith("#") and "|" in ln][-1]
         nums = [float(t) for t in line.replace("|", " ").split()[1:]]
         return dict(zip(cols, nums))

@@ -81,6 +81,11 @@ def scene(kind: str, N: int, kernel: str, step: float):
     return load_scene("cluster_2d.toml", over + [f"domain.cells={cells}"])
 
 
+#: the most steps a measurement takes (s = 40 at step 0.1, Enskog scaling 5/4: the cluster scene is still close to
+#: uniform; at 1e4 particles a 3 s budget would run ~2500 steps, into the clusters and the closure's phi limit)
+MAX_STEPS = 500
+
+
 def memory_per_particle(sim: SceneDSMC) -> float:
     seen, total = set(), 0
     for obj in list(vars(sim).values()) + list(vars(sim.index).values()) + [sim.density.n_bar, sim.sampler.sums]:
@@ -104,7 +109,7 @@ def measure(kind: str, N: int, kernel: str, step: float, budget_s: float, thread
         sim.step()
         cpu = time.process_time() - t0
         wall = time.perf_counter() - w0
-        if (wall if threads > 1 else cpu) > budget_s and sim.step_count - k0 >= 2:
+        if ((wall if threads > 1 else cpu) > budget_s and sim.step_count - k0 >= 2) or sim.step_count - k0 >= MAX_STEPS:
             break
     steps = sim.step_count - k0
     coll = sim.collisions - c0
@@ -236,7 +241,7 @@ def cluster_profile(N: int, step: float, budget_s: float) -> dict:
     sim._follow_density = timed("cells", sim._follow_density)
     steps, total, c0, k0 = 0, 0.0, sim.collisions, sim.counters.candidates
     try:
-        while total < budget_s or steps < 2:
+        while (total < budget_s or steps < 2) and steps < MAX_STEPS:
             t = time.process_time()
             sim.step()
             total += time.process_time() - t

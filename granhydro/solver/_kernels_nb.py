@@ -389,28 +389,36 @@ def _face(a, d, c, P, M, PP, V, CG, F, ih, i2h, bh, beta, cooling):
 
 
 @njit(inline="always")
+def _residual(v, d, c, Mx, My, Mz, A, qa, V, CG, F, ih0, ih1, ih2, gamma, cooling, has_zu):
+    """dQ_v of the cell at padded index c (-x, -y, -z neighbours Mx, My, Mz; its state A[:, qa]): minus the flux
+    differences, then the sources (cooling, the zeta_U term, the frame's gamma)."""
+    nvar = d + 2
+    r = (0.0 - (F[v, c] - F[v, Mx]) * ih0) - (F[nvar + v, c] - F[nvar + v, My]) * ih1
+    if d == 3:
+        r = r - (F[2 * nvar + v, c] - F[2 * nvar + v, Mz]) * ih2
+    if v == nvar - 1:
+        if cooling:
+            n = V[_VN, c]
+            T = V[_VT, c]
+            r = r - 1.5 * n * V[_VZETA, c] * T
+            if has_zu:
+                dv = 0.0
+                for j in range(d):
+                    dv += CG[j * d + j, c]
+                r = r - 1.5 * n * T * V[_VZU, c] * dv
+        r = r + 2.0 * gamma * A[v, qa]
+    elif v > 0:
+        r = r + gamma * A[v, qa]
+    return r
+
+
+@njit(inline="always")
 def _update(q, c, d, My, Mz, Q, V, CG, F, ih0, ih1, ih2, gamma, cooling, has_zu, dQ):
-    """dQ of cell q (padded index c, -y and -z neighbours My, Mz): minus the flux differences, then the sources."""
+    """dQ of cell q (padded index c, -y and -z neighbours My, Mz): :func:`_residual` of each variable."""
     nvar = d + 2
     Mx = c - _u(1)
     for v in range(nvar):
-        r = (0.0 - (F[v, c] - F[v, Mx]) * ih0) - (F[nvar + v, c] - F[nvar + v, My]) * ih1
-        if d == 3:
-            r = r - (F[2 * nvar + v, c] - F[2 * nvar + v, Mz]) * ih2
-        if v == nvar - 1:
-            if cooling:
-                n = V[_VN, c]
-                T = V[_VT, c]
-                r = r - 1.5 * n * V[_VZETA, c] * T
-                if has_zu:
-                    dv = 0.0
-                    for j in range(d):
-                        dv += CG[j * d + j, c]
-                    r = r - 1.5 * n * T * V[_VZU, c] * dv
-            r = r + 2.0 * gamma * Q[v, q]
-        elif v > 0:
-            r = r + gamma * Q[v, q]
-        dQ[v, q] = r
+        dQ[v, q] = _residual(v, d, c, Mx, My, Mz, Q, q, V, CG, F, ih0, ih1, ih2, gamma, cooling, has_zu)
 
 
 @njit(inline="always")
@@ -649,7 +657,7 @@ def _limits_row(V, rb, nx, ih0, ih1, ih2):
 @njit(inline="always")
 def _row_stage(d, qin, q0, qo, rb, rym, rzm, nx, SB, V, CG, F, ih0, ih1, ih2, gamma, cooling, has_zu, a, bb, dt, out):
     """The SSP stage ``a Q0 + bb (Q + dt dQ)`` of a padded row (rb; rym, rzm: its -y and -z neighbour rows)
-    into out[:, qo ..]: dQ as :func:`_update` (the stage input Q at SB[:, qin ..], Q0 at SB[:, q0 ..]), the
+    into out[:, qo ..]: dQ by :func:`_residual` (the stage input Q at SB[:, qin ..], Q0 at SB[:, q0 ..]), the
     stage as :func:`combine` (``a = 0``: ``bb = 1``, the same values)."""
     nvar = d + 2
     for i in range(nx):
@@ -658,22 +666,7 @@ def _row_stage(d, qin, q0, qo, rb, rym, rzm, nx, SB, V, CG, F, ih0, ih1, ih2, ga
         My = rym + _u(i)
         Mz = rzm + _u(i)
         for v in range(nvar):
-            r = (0.0 - (F[v, c] - F[v, Mx]) * ih0) - (F[nvar + v, c] - F[nvar + v, My]) * ih1
-            if d == 3:
-                r = r - (F[2 * nvar + v, c] - F[2 * nvar + v, Mz]) * ih2
-            if v == nvar - 1:
-                if cooling:
-                    n = V[_VN, c]
-                    T = V[_VT, c]
-                    r = r - 1.5 * n * V[_VZETA, c] * T
-                    if has_zu:
-                        dv = 0.0
-                        for j in range(d):
-                            dv += CG[j * d + j, c]
-                        r = r - 1.5 * n * T * V[_VZU, c] * dv
-                r = r + 2.0 * gamma * SB[v, qin + _u(i)]
-            elif v > 0:
-                r = r + gamma * SB[v, qin + _u(i)]
+            r = _residual(v, d, c, Mx, My, Mz, SB, qin + _u(i), V, CG, F, ih0, ih1, ih2, gamma, cooling, has_zu)
             out[v, qo + _u(i)] = a * SB[v, q0 + _u(i)] + bb * (SB[v, qin + _u(i)] + dt * r)
 
 

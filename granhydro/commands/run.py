@@ -64,6 +64,12 @@ def run(args) -> int:
     Integrator = integrator_class(scene)  # noqa: N806 - the scene's level and kind: same writers, same run loop
     try:
         meta = None
+        if not kinetic and not str(getattr(scene.numerics.time_scheme, "value", scene.numerics.time_scheme)).startswith("fipy"):
+            from ..solver.kernels import compile_note
+
+            note = compile_note(scene.numerics.kernel)
+            if note:
+                print(f"granhydro run: {note}", file=sys.stderr)
         if restart is not None:
             arrays, meta, _p = load_restart(out, code="granhydro", case_text=resolved_toml(scene))
             sim = Integrator.from_state(scene, arrays)

@@ -131,7 +131,8 @@ def test_cluster_scenes_write_in_run_statistics_and_the_density_and_vorticity_fi
     assert main(["run", f"cluster_{dimension}d.toml", f"domain.cells={cells}", "stop.scaled_time=6",
                  "output.structure_factor_interval=2", "--out", str(out), "--no-progress"]) == 0
     text = capsys.readouterr().out
-    assert "S(k, s)" in text and "clusters formed (rho_rms >= 0.1)" in text
+    assert "S(k, s)" in text  # s = 6 is before the clusters: said so, with no NaN printed
+    assert "no clusters in this run (rho_rms stayed below 0.1)" in text and "nan" not in text
     cl, meta = read_csv(out / "clusters.csv")
     st = cl["scaled_time"]  # at the start, at the first step past each multiple of 2, at the stop
     assert st[0] == 0 and st[-1] == pytest.approx(6) and len(st) >= 4 and np.all(np.diff(st) > 0)

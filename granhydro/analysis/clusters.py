@@ -354,8 +354,14 @@ def summary_text(summary: dict) -> list[str]:
                      f"({100 * s['lowest_rel_error']:+.2f} %)" + (_MIXED_NOTE if abs(s["lowest_rel_error"]) > MIXED_REL_ERROR else ""))
     else:
         lines.append(f"S(k, s): {s['note']}")
-    lines.append(f"clusters formed (rho_rms >= {s['onset_threshold']:g}) at s = {s['onset_measured']:.4g}; "
-                 f"linear theory from s = {s['s_from']:.4g}: {s['onset_predicted']:.4g}")
+    if math.isfinite(s["onset_measured"]):
+        formed = f"clusters formed (rho_rms >= {s['onset_threshold']:g}) at s = {s['onset_measured']:.4g}"
+    else:
+        formed = f"no clusters in this run (rho_rms stayed below {s['onset_threshold']:g})"
+    if math.isfinite(s["onset_predicted"]):
+        lines.append(f"{formed}; linear theory from s = {s['s_from']:.4g}: {s['onset_predicted']:.4g}")
+    else:
+        lines.append(f"{formed}; no linear-theory onset (it needs the S(k, s) fit above)")
     return lines
 
 

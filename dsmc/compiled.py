@@ -7,7 +7,7 @@ compiler (``numba``: its version).
 """
 from __future__ import annotations
 
-__all__ = ["available", "kernel_meta", "numba_version", "require"]
+__all__ = ["available", "compile_note", "kernel_meta", "numba_version", "require"]
 
 _numba = None
 _import_error: str | None = None
@@ -47,3 +47,17 @@ def require() -> None:
     if not available():
         raise ValueError(f"kernel = 'numba' needs the numba package, which is not importable here ({_import_error}); "
                          "install it with pip install 'granhydro[fast]' or use kernel 'numpy' or 'auto'")
+
+
+def compile_note(kernel: str = "auto") -> str | None:
+    """A line for the user when the compiled DSMC kernels (:mod:`dsmc.kernels`) are not yet in numba's disk
+    cache: the first run after an install or an update compiles them (up to about a minute), else None;
+    None also for ``kernel = "numpy"`` or without numba (:mod:`granhydro.numba_cache`)."""
+    if kernel == "numpy" or not available():
+        return None
+    from granhydro.numba_cache import first_compile_note
+
+    from . import kernels as K
+
+    cached = [f for f in vars(K).values() if hasattr(f, "signatures") and hasattr(getattr(f, "_cache", None), "_cache_file")]
+    return first_compile_note(cached, "DSMC kernels") if cached else None

@@ -288,3 +288,19 @@ def test_fused_dilute_step_error_keeps_the_state_and_the_run(K):
     sim.step()
     ref.step()
     assert np.array_equal(sim.x, ref.x) and np.array_equal(sim.v, ref.v) and sim.collisions == ref.collisions
+
+
+def test_compile_note_names_a_first_compile_of_the_dsmc_kernels(monkeypatch):
+    """`dsmc run` tells the user before a first run compiles the kernels (no note once they are cached)."""
+    from granhydro import numba_cache
+
+    from dsmc import compiled
+    from dsmc import kernels as K
+
+    assert compiled.compile_note("numpy") is None
+    assert numba_cache.in_disk_cache(K._count_chunks) in (True, False)  # the numba internals it reads exist
+    monkeypatch.setattr(numba_cache, "in_disk_cache", lambda k: k is not K._count_chunks)  # one not compiled yet
+    note = compiled.compile_note("auto")
+    assert note is not None and "compiling the DSMC kernels" in note
+    monkeypatch.setattr(numba_cache, "in_disk_cache", lambda k: True)
+    assert compiled.compile_note("numba") is None

@@ -272,11 +272,12 @@ def test_compile_note_names_the_first_compile_and_only_it(monkeypatch):
     from granhydro.solver import kernels
 
     assert kernels.compile_note("numpy") is None
+    from granhydro import numba_cache
     from granhydro.solver import _kernels_nb as K
 
-    assert kernels._in_disk_cache(K.central2) in (True, False)  # the numba internals it reads exist
-    monkeypatch.setattr(kernels, "_in_disk_cache", lambda k: k is not K.step2)  # one kernel not compiled yet
+    assert numba_cache.in_disk_cache(K.central2) in (True, False)  # the numba internals it reads exist
+    monkeypatch.setattr(numba_cache, "in_disk_cache", lambda k: k is not K.step2)  # one kernel not compiled yet
     note = kernels.compile_note("numba")
     assert note is not None and "compiling the hydro kernels" in note and "cached" in note
-    monkeypatch.setattr(kernels, "_in_disk_cache", lambda k: True)  # every kernel in the cache
+    monkeypatch.setattr(numba_cache, "in_disk_cache", lambda k: True)  # every kernel in the cache
     assert kernels.compile_note("numba") is None

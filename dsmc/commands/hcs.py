@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import argparse
+import sys
 from pathlib import Path
 
 
@@ -188,6 +189,11 @@ def run(args: argparse.Namespace) -> int:
         args.out = Path("dsmc_hcs")
     _from_case(args)
     cfg = _config(args)
+    from ..compiled import compile_note
+
+    note = compile_note(args.kernel or "auto")
+    if note:
+        print(f"dsmc hcs: {note}", file=sys.stderr)
     # the engine (numba import, kernels loaded from the cache) before the folder is claimed
     sim = None if replicas else HCSRun(cfg)
     prepare_outdir(args.out, force=args.force)

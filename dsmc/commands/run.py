@@ -104,6 +104,11 @@ def run(args) -> int:
     if args.scheduler is None and args.workers is None:
         args.workers = 0  # in-process unless a cluster is asked for
     progress = not args.no_progress and scene.output.progress
+    from ..compiled import compile_note
+
+    note = compile_note(scene.dsmc.kernel.value)
+    if note:
+        print(f"dsmc run: {note}", file=sys.stderr)
     try:
         with client_from_args(args, tasks=scene.dsmc.replicas) as client, _warnings_as_lines("dsmc run"):
             summary = run_scene(scene, out, force=args.force, progress=progress, restart=args.restart is not None,

@@ -125,27 +125,16 @@ def build_kernel(transport_set=None, knudsen=False):
     return (*rhs, K.combine_scan, K.validate, K.NW, K.NV, K.XPAD, K.HALO)
 
 
-def _in_disk_cache(dispatcher) -> bool:
-    """Whether numba's disk cache has an index for this cached dispatcher (private numba API)."""
-    return os.path.exists(dispatcher._cache._cache_file._index_path)
-
-
 def compile_note(kernel: str = "auto") -> str | None:
-    """A line for the user when the default kernels are not yet in numba's disk cache (the first run after an
-    install or an update compiles them before its first step: up to about a minute), else None; None also for
-    ``kernel = "numpy"`` or without numba.  Read from numba's cache index files (a private numba API: no note
-    if it changes)."""
+    """A line for the user when the default hydro kernels are not yet in numba's disk cache (the first run
+    after an install or an update compiles them before its first step: up to about a minute), else None;
+    None also for ``kernel = "numpy"`` or without numba (:mod:`granhydro.numba_cache`)."""
     if resolve(kernel) != "numba":
         return None
+    from ..numba_cache import first_compile_note
     from . import _kernels_nb as K
 
-    try:
-        if all(_in_disk_cache(k) for k in (K.rhs, K.central2, K.central3, K.step2, K.combine_scan)):
-            return None
-    except Exception:  # pragma: no cover - numba internals changed
-        return None
-    return ("compiling the hydro kernels (numba; the first run after an install or an update: up to about a "
-            "minute, then cached on disk)")
+    return first_compile_note((K.rhs, K.central2, K.central3, K.step2, K.combine_scan), "hydro kernels")
 
 
 class CompiledCheck:

@@ -51,7 +51,7 @@ def require() -> None:
 
 def compile_note(kernel: str = "auto") -> str | None:
     """A line for the user when the compiled DSMC kernels (:mod:`dsmc.kernels`) are not yet in numba's disk
-    cache: the first run after an install or an update compiles them (up to about a minute), else None;
+    cache: the first run after an install compiles them (up to about a minute), else None;
     None also for ``kernel = "numpy"`` or without numba (:mod:`granhydro.numba_cache`)."""
     if kernel == "numpy" or not available():
         return None

@@ -2,7 +2,8 @@
 
 A run's first call of a cached kernel either loads it from numba's cache (``__pycache__/*.nbi``, ``*.nbc``
 beside the source) or compiles it, which takes up to about a minute for the hydro and DSMC kernels;
-:func:`first_compile_note` turns "some kernel has no cache index yet" into one line for the user.  It reads
+:func:`first_compile_note` turns "no kernel has a cache index yet" into one line for the user; the
+commands print it only to a terminal and without ``--no-progress`` (it is progress information).  It reads
 a private numba attribute (the cache index path): if numba changes it, there is no note, nothing else.
 """
 from __future__ import annotations
@@ -18,11 +19,12 @@ def in_disk_cache(dispatcher) -> bool:
 
 
 def first_compile_note(dispatchers, what: str) -> str | None:
-    """``"compiling the <what> ..."`` if any of ``dispatchers`` has no cache index yet (the first run after an
-    install or an update), else None (also if numba's internals changed)."""
+    """``"compiling the <what> ..."`` if none of ``dispatchers`` has a cache index yet (the first run after an
+    install), else None (also if numba's internals changed).  Not "any": a workflow may never compile some of
+    them (a 2D user and the 3D kernel), and the note would then come back on every run."""
     try:
-        if all(in_disk_cache(k) for k in dispatchers):
+        if any(in_disk_cache(k) for k in dispatchers):
             return None
     except Exception:  # pragma: no cover - numba internals changed
         return None
-    return f"compiling the {what} (numba; the first run after an install or an update: up to about a minute, then cached on disk)"
+    return f"compiling the {what} (numba; the first run after an install: up to about a minute, then cached on disk)"

@@ -299,8 +299,8 @@ def test_compile_note_names_a_first_compile_of_the_dsmc_kernels(monkeypatch):
 
     assert compiled.compile_note("numpy") is None
     assert numba_cache.in_disk_cache(K._count_chunks) in (True, False)  # the numba internals it reads exist
-    monkeypatch.setattr(numba_cache, "in_disk_cache", lambda k: k is not K._count_chunks)  # one not compiled yet
+    monkeypatch.setattr(numba_cache, "in_disk_cache", lambda k: False)  # a fresh install
     note = compiled.compile_note("auto")
     assert note is not None and "compiling the DSMC kernels" in note
-    monkeypatch.setattr(numba_cache, "in_disk_cache", lambda k: True)
+    monkeypatch.setattr(numba_cache, "in_disk_cache", lambda k: k is K._count_chunks)  # some kernels compiled
     assert compiled.compile_note("numba") is None

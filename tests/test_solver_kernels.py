@@ -276,8 +276,8 @@ def test_compile_note_names_the_first_compile_and_only_it(monkeypatch):
     from granhydro.solver import _kernels_nb as K
 
     assert numba_cache.in_disk_cache(K.central2) in (True, False)  # the numba internals it reads exist
-    monkeypatch.setattr(numba_cache, "in_disk_cache", lambda k: k is not K.step2)  # one kernel not compiled yet
+    monkeypatch.setattr(numba_cache, "in_disk_cache", lambda k: False)  # a fresh install: no kernel compiled yet
     note = kernels.compile_note("numba")
     assert note is not None and "compiling the hydro kernels" in note and "cached" in note
-    monkeypatch.setattr(numba_cache, "in_disk_cache", lambda k: True)  # every kernel in the cache
+    monkeypatch.setattr(numba_cache, "in_disk_cache", lambda k: k is K.central2)  # a 2D user: no note for the 3D kernel
     assert kernels.compile_note("numba") is None

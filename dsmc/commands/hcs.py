@@ -191,7 +191,7 @@ def run(args: argparse.Namespace) -> int:
     cfg = _config(args)
     from ..compiled import compile_note
 
-    note = compile_note(args.kernel or "auto")
+    note = compile_note(args.kernel or "auto") if sys.stderr.isatty() and not args.no_progress else None
     if note:
         print(f"dsmc hcs: {note}", file=sys.stderr)
     # the engine (numba import, kernels loaded from the cache) before the folder is claimed

@@ -106,7 +106,7 @@ def run(args) -> int:
     progress = not args.no_progress and scene.output.progress
     from ..compiled import compile_note
 
-    note = compile_note(scene.dsmc.kernel.value)
+    note = compile_note(scene.dsmc.kernel.value) if sys.stderr.isatty() and progress else None
     if note:
         print(f"dsmc run: {note}", file=sys.stderr)
     try:

@@ -67,7 +67,7 @@ def run(args) -> int:
         if not kinetic and not str(getattr(scene.numerics.time_scheme, "value", scene.numerics.time_scheme)).startswith("fipy"):
             from ..solver.kernels import compile_note
 
-            note = compile_note(scene.numerics.kernel)
+            note = compile_note(scene.numerics.kernel) if sys.stderr.isatty() and not args.no_progress else None
             if note:
                 print(f"granhydro run: {note}", file=sys.stderr)
         if restart is not None:

@@ -127,7 +127,7 @@ def build_kernel(transport_set=None, knudsen=False):
 
 def compile_note(kernel: str = "auto") -> str | None:
     """A line for the user when the default hydro kernels are not yet in numba's disk cache (the first run
-    after an install or an update compiles them before its first step: up to about a minute), else None;
+    after an install compiles them before its first step: up to about a minute), else None;
     None also for ``kernel = "numpy"`` or without numba (:mod:`granhydro.numba_cache`)."""
     if resolve(kernel) != "numba":
         return None

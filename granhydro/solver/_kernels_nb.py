@@ -560,7 +560,7 @@ def _central3_py(Q, chi, g, shape, dx, alpha, gamma, beta, transfer, cooling, ph
                     _ghosts(rb, nx, V, NV, 2, 2)
                     if lp >= H and lp < mp - H:
                         gr = (k0 - H + lp) * ny + j
-                        l0, l1, l2, l3, l4 = _limits_row(V, rb, nx, ih0, ih1, ih2)
+                        l0, l1, l2, l3, l4 = _limits_row(V, rb, nx, ih0, ih1, ih2, 3)
                         LR[gr, 0] = l0
                         LR[gr, 1] = l1
                         LR[gr, 2] = l2
@@ -615,9 +615,9 @@ RING = 5
 
 
 @njit(cache=True, fastmath=True, error_model="numpy")
-def _limits_row(V, rb, nx, ih0, ih1, ih2):
-    """``(sum n nu, sum n, max nu, max sum_a (c+|U_a|)/dx_a, max D)`` over the 3D padded row of V at rb (the
-    terms of :func:`limits`)."""
+def _limits_row(V, rb, nx, ih0, ih1, ih2, d):
+    """``(sum n nu, sum n, max nu, max sum_a (c+|U_a|)/dx_a, max D)`` over the padded row of V at rb of a
+    ``d``-dimensional central kernel (2 or 3; the rows :func:`limits` reduces)."""
     s = 0.0
     sn = 0.0
     mnu = 0.0
@@ -628,7 +628,9 @@ def _limits_row(V, rb, nx, ih0, ih1, ih2):
         n = V[_VN, c]
         nu = V[_VNU, c]
         cs = V[_VCS, c]
-        sc = (cs + abs(V[_VU0, c])) * ih0 + (cs + abs(V[_VU1, c])) * ih1 + (cs + abs(V[_VU2, c])) * ih2
+        sc = (cs + abs(V[_VU0, c])) * ih0 + (cs + abs(V[_VU1, c])) * ih1
+        if d == 3:
+            sc = sc + (cs + abs(V[_VU2, c])) * ih2
         sd = max((4.0 / 3.0 * V[_VETA, c] + V[_VKAPPA, c]) / n, 2.0 * V[_VLAM, c] / (3.0 * n))
         s += n * nu
         sn += n
@@ -862,7 +864,8 @@ def _step2_py(Q0, dQ0, first, chi, g, shape, dx, alpha, gamma, beta, transfer, c
 @njit(cache=True, fastmath=True, error_model="numpy")
 def limits(V, shape, dx, blk, lim):
     """``lim = [sum n nu, sum n, max nu, max sum_a (c+|U_a|)/dx_a, max D]`` over the real cells of the
-    central kernels' blocks V[b] (reassociated sums: equal to numpy's pairwise sums to round-off)."""
+    central kernels' blocks V[b], row by row (:func:`_limits_row`; reassociated sums: equal to numpy's pairwise
+    sums to round-off)."""
     d = shape.shape[0]
     nx = shape[0]
     per = shape[1] if d == 3 else 1  # rows per plane (the blocks are ranges of planes)
@@ -879,21 +882,12 @@ def limits(V, shape, dx, blk, lim):
     S = V.shape[1] // nb
     for b in range(nb):
         for lr in range(HALO * per, (blk[b + 1] - blk[b] + HALO) * per):
-            rb = _u(b * S + lr * L + XPAD)
-            for i in range(nx):
-                c = rb + _u(i)
-                n = V[_VN, c]
-                nu = V[_VNU, c]
-                cs = V[_VCS, c]
-                sc = (cs + abs(V[_VU0, c])) * ih0 + (cs + abs(V[_VU1, c])) * ih1
-                if d == 3:
-                    sc = sc + (cs + abs(V[_VU2, c])) * ih2
-                sd = max((4.0 / 3.0 * V[_VETA, c] + V[_VKAPPA, c]) / n, 2.0 * V[_VLAM, c] / (3.0 * n))
-                s += n * nu
-                sn += n
-                mnu = max(mnu, nu)
-                mc = max(mc, sc)
-                md = max(md, sd)
+            l0, l1, l2, l3, l4 = _limits_row(V, _u(b * S + lr * L + XPAD), nx, ih0, ih1, ih2, d)
+            s += l0
+            sn += l1
+            mnu = max(mnu, l2)
+            mc = max(mc, l3)
+            md = max(md, l4)
     lim[0] = s
     lim[1] = sn
     lim[2] = mnu

@@ -60,7 +60,6 @@ def toy_runner(case_text, outdir, log_dir):
     faults = Path(log_dir) / "faults.json"
     faults = json.loads(faults.read_text()) if faults.exists() else {}
     fail_alpha, interrupt_alpha, die_alpha = (faults.get(k) for k in ("fail", "interrupt", "die"))
-    time.sleep(faults.get("sleep", 0.0))
     if "hold_after" in faults:  # executions past the first hold_after wait (at most 30 s) for log_dir/../release
         tickets = Path(log_dir).parent / "tickets"
         tickets.mkdir(exist_ok=True)

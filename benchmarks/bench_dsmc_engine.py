@@ -200,7 +200,8 @@ def cluster_profile(N: int, step: float, budget_s: float) -> dict:
 
     ``stream+sort``, ``bounds`` (cell sums, output-cell maxima, neighbourhood extremes) and ``sweep`` (the compiled
     cell sweep: candidates, acceptance, collisions) are the compiled functions of those names, timed around each
-    call; ``smoothed``: ``SceneDSMC._smoothed`` (n_bar, phi, the phi check); ``chi``: the closure's chi of the cells;
+    call; ``smoothed``: ``SceneDSMC._smoothed_chi`` (n_bar, phi, the phi check and the cells' chi in one compiled pass;
+    a tree before it: ``SceneDSMC._smoothed``, and ``chi`` the closure's chi of the cells);
     ``cells``: ``_follow_density`` (automatic cells, every 10 steps); ``rest``: the step's total less these (Python,
     seeding, the stage wrapper, allocations).  ``walk``: the sweep of the same stage on the same particles with a
     vanishing step (no candidates: the cost of visiting the cells), measured after the steps, so ``sweep - walk``
@@ -237,7 +238,10 @@ def cluster_profile(N: int, step: float, budget_s: float) -> dict:
         chi = staticmethod(timed("chi", closure.chi))
 
     sim.closure = _TimedChi()
-    sim._smoothed = timed("smoothed", sim._smoothed)
+    for name in ("_smoothed_chi", "_smoothed"):  # the compiled step calls the first where it has it
+        if hasattr(sim, name):
+            setattr(sim, name, timed("smoothed", getattr(sim, name)))
+            break
     sim._follow_density = timed("cells", sim._follow_density)
     steps, total, c0, k0 = 0, 0.0, sim.collisions, sim.counters.candidates
     try:

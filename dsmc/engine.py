@@ -50,7 +50,7 @@ import math
 
 import numpy as np
 
-from granhydro.closures import collision_frequency, n_from_phi, phi_from_n
+from granhydro.closures import ContactClosure, collision_frequency, n_from_phi, phi_from_n
 from granhydro.hcs import HCS
 from granhydro.scene import DSMCKernel, DSMCScheme, Scene, scene_to_toml
 
@@ -384,12 +384,26 @@ class SceneDSMC:
         :class:`DSMCError` when the smoothed local phi leaves the closure's range."""
         n_bar = self.density.relaxed(n_cell)
         phi_bar = phi_from_n(n_bar)
-        if float(np.max(phi_bar)) > self.closure.phi_max:
+        self._check_phi(float(np.max(phi_bar)), s1)
+        return n_bar, phi_bar
+
+    def _check_phi(self, phi_max: float, s1: float) -> None:
+        if phi_max > self.closure.phi_max:
             raise DSMCError(
-                f"smoothed local phi = {float(np.max(phi_bar)):.4g} exceeds the {self.closure.name} closure's range "
+                f"smoothed local phi = {phi_max:.4g} exceeds the {self.closure.name} closure's range "
                 f"{self.closure.valid_range} at step {self.step_count + 1}, s = {s1:.6g}"
             )
-        return n_bar, phi_bar
+
+    def _smoothed_chi(self, count: np.ndarray, s1: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """:meth:`_smoothed` of ``count * w_coll`` and the closure's chi of its phi, in one compiled pass
+        (:func:`dsmc.kernels.smoothed_cells`; the same floats): ``(n_bar, phi_bar, chi)``."""
+        cs = getattr(self.closure, "kind", None) is ContactClosure.CARNAHAN_STARLING  # other closures: their chi
+        n_bar, phi_bar, chi_c, phi_top = self._K.smoothed_cells(count, self.w_coll, self.density.n_bar,
+                                                                 self.density.eps, cs)
+        self._check_phi(phi_top, s1)
+        if chi_c is None:
+            chi_c = np.ascontiguousarray(self.closure.chi(phi_bar), dtype=float)
+        return n_bar, phi_bar, chi_c
 
     # --- the compiled step (dsmc.kernels): per-cell majorants, particles sorted by cell ----------
     def _compiled_setup(self) -> None:
@@ -429,7 +443,7 @@ class SceneDSMC:
 
     def _stream_sorted(self, s1: float, dt: float):
         """Streaming and the counting sort of the compiled inhomogeneous steps, and the densities with the phi check:
-        ``(start, count, n_bar, phi_bar)``, the streamed particles (``x``, ``v``) committed in cell order.
+        ``(start, count, n_bar, phi_bar, chi)``, the streamed particles (``x``, ``v``) committed in cell order.
 
         1. the cell counts of the streamed particles (:func:`dsmc.kernels.stream_counts`); the dilute step's
            collision pass made them already (its ``StreamPlan``), unless walls, another grid or a change of
@@ -451,7 +465,7 @@ class SceneDSMC:
         for attempt in range(2):
             count = K.stream_counts(plan, xs, vs, dts, *grid)
             try:
-                n_bar, phi_bar = self._smoothed(count * self.w_coll, s1)
+                n_bar, phi_bar, chi_c = self._smoothed_chi(count, s1)
             except DSMCError:
                 if attempt:
                     if wall_step is not None:  # the refused step's re-emissions undone: the generator as before it
@@ -470,7 +484,7 @@ class SceneDSMC:
         self._v_spare, self.v = self.v, self._v_spare
         self.index = SortedCellIndex(start, count, self._order_id)
         self.density.n_bar = n_bar
-        return start, count, n_bar, phi_bar
+        return start, count, n_bar, phi_bar, chi_c
 
     def _step_enskog(self, s1: float, t1: float, dt: float) -> RoundStats:
         """The compiled Enskog step: :meth:`_stream_sorted` (stream and sort in one scatter, the phi check), then
@@ -479,11 +493,10 @@ class SceneDSMC:
         collision cell :func:`dsmc.kernels.enskog_stage_threaded` (the cell-maximum bound).  Wall scenes: the
         stage runs on the grid padded with ghost cells (``walls.enskog_args``)."""
         K, g, N = self._K, self.coll_grid, self.N
-        start, count, n_bar, phi_bar = self._stream_sorted(s1, dt)
+        start, count, n_bar, phi_bar, chi_c = self._stream_sorted(s1, dt)
         # the collision pass makes no counts for the next step: the plan's (of the arrays just sorted) could match a
         # later step's (the wall flight's reused buffers, dt = 0) and cost a refused sort; the next step counts anew
         self._plan.clear()
-        chi_c = np.ascontiguousarray(self.closure.chi(phi_bar), dtype=float)
         v = self.v
         rows = self._coll_rows
         rows[:] = 0.0
@@ -551,9 +564,8 @@ class SceneDSMC:
         The particles are then stored in cell order (``index.order`` is the identity)."""
         K = self._K
         grid = (self._lengths, self._inv_dx, self._shape)
-        start, count, n_bar, phi_bar = self._stream_sorted(s1, dt)
+        start, count, n_bar, phi_bar, chi_c = self._stream_sorted(s1, dt)
         plan = self._plan
-        chi_c = np.ascontiguousarray(self.closure.chi(phi_bar), dtype=float)
         # the next step's dt, as step() will compute it (walls: their flight comes first, nothing to plan)
         dt_next = None if self.walls is not None else float(self.hcs.physical_time((self.step_count + 2) * self.ds)) - t1
         res = K.ntc_stage_next(K.seed_state(self.rng), self.v, self.x, start, count, chi_c, self.w_coll, dt,

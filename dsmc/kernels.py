@@ -72,10 +72,13 @@ import numba
 import numpy as np
 from numba import njit, prange
 
+from granhydro import closures as _closures
+
 __all__ = ["stream_and_sort", "cell_vmax", "neighbourhood_max", "ntc_stage", "seed_state", "warm_up",
            "homogeneous_stage", "ntc_cells_stage", "stream_and_sort_threaded", "enskog_stage_threaded",
            "unit_states", "THREAD_MIN_PARTICLES", "set_threads", "HOMOGENEOUS_GROUP", "enskog_stage",
-           "StreamPlan", "stream_counts", "stream_sort_planned", "ntc_stage_next", "EnskogWork"]
+           "StreamPlan", "stream_counts", "stream_sort_planned", "ntc_stage_next", "EnskogWork",
+           "smoothed_cells"]
 
 #: particles per group of the homogeneous scene's threaded stage (3 x 8 x 32768 B = 768 KiB: in L2)
 HOMOGENEOUS_GROUP = 32768
@@ -903,26 +906,30 @@ def _planned_sort(x, v, dt, lengths, inv_dx, shape, bounds, hist, count, start, 
         s += count[c]
     if s != v.shape[1]:
         return False
-    # the chunk offsets and the final check are O(cells x chunks), serial: one parallel region per sort
+    # the chunk offsets and the final check are O(cells x chunks), over blocks of cells (three parallel regions)
     pos = np.empty((nch, nc), dtype=np.int64)
-    for c in range(nc):
-        s = start[c]
-        for ch in range(nch):
-            pos[ch, c] = s
-            s += hist[ch, c]
+    nblk = 64 if nc >= 64 * 1024 else 1
+    for b in prange(nblk):
+        for c in range(b * nc // nblk, (b + 1) * nc // nblk):
+            s = start[c]
+            for ch in range(nch):
+                pos[ch, c] = s
+                s += hist[ch, c]
     fine = np.ones(nch, dtype=np.bool_)
     for ch in prange(nch):
         fine[ch] = _scatter_chunk(x, v, dt, lengths, inv_dx, shape, bounds[ch], bounds[ch + 1], pos[ch], x_out, v_out)
     if not fine.all():
         return False
     # every chunk filled exactly the slots its counts gave it, cell by cell
-    for c in range(nc):
-        s = start[c]
-        for ch in range(nch):
-            s += hist[ch, c]
-            if pos[ch, c] != s:
-                return False
-    return True
+    good = np.ones(nblk, dtype=np.bool_)
+    for b in prange(nblk):
+        for c in range(b * nc // nblk, (b + 1) * nc // nblk):
+            s = start[c]
+            for ch in range(nch):
+                s += hist[ch, c]
+                if pos[ch, c] != s:
+                    good[b] = False
+    return bool(good.all())
 
 
 @njit(nogil=True, cache=True)
@@ -978,6 +985,45 @@ def _cells_ntc_next(states, v, x, start, count, chi_cell, w_coll, dt, alpha, nch
     bounds[ng] = v.shape[1]
 
 
+#: the Carnahan-Starling chi of granhydro.closures, compiled (the same floats: basic operations only)
+_chi_cs = njit(inline="always")(_closures._chi_cs)
+
+
+@njit(cache=True, nogil=True, parallel=True)
+def _smoothed_chunks(count, w_coll, n_bar, eps, cs, n_out, phi_out, chi_out, part):
+    nc = count.shape[0]
+    nch = part.shape[0]
+    c6 = math.pi / 6.0
+    for ch in prange(nch):
+        m = -np.inf
+        for c in range(ch * nc // nch, (ch + 1) * nc // nch):
+            nb = n_bar[c]
+            nn = nb + eps * (count[c] * w_coll - nb)
+            ph = c6 * nn
+            n_out[c] = nn
+            phi_out[c] = ph
+            if cs:
+                chi_out[c] = _chi_cs(ph)
+            if ph > m:
+                m = ph
+        part[ch] = m
+
+
+def smoothed_cells(count, w_coll: float, n_bar, eps: float, cs: bool):
+    """The step's smoothed cell densities in one pass: ``n = n_bar + eps (count w_coll - n_bar)`` (the floats of
+    :meth:`dsmc.spatial.CellDensity.relaxed` of ``count * w_coll``), ``phi = pi n / 6``, and with ``cs`` the
+    Carnahan-Starling ``chi(phi)`` (else ``None``: the caller evaluates its closure).  Returns ``(n, phi, chi,
+    max phi)``; nothing is changed in place."""
+    nc = count.shape[0]
+    n_out = np.empty(nc)
+    phi_out = np.empty(nc)
+    chi_out = np.empty(nc if cs else 0)
+    with _Threads(nc) as threads:
+        part = np.empty(max(1, min(int(threads), nc)))
+        _smoothed_chunks(count, float(w_coll), n_bar, float(eps), bool(cs), n_out, phi_out, chi_out, part)
+    return n_out, phi_out, (chi_out if cs else None), float(part.max()) if nc else -math.inf
+
+
 class StreamPlan:
     """The cell counts of the next streaming, per particle chunk (``hist``, chunk ``k`` = particles
     ``bounds[k] .. bounds[k + 1] - 1``), for given particle arrays, ``dt`` and grid: a cache that
@@ -1013,7 +1059,23 @@ def stream_counts(plan, x, v, dt, lengths, inv_dx, shape) -> np.ndarray:
             hist = np.empty((nch, nc), dtype=np.int32)
             _count_chunks(x, v, float(dt), lengths, inv_dx, shape, bounds, hist)
         plan.set(x, v, dt, shape, hist, bounds)
-    return plan.hist.sum(axis=0, dtype=np.int64)
+    count = np.empty(plan.hist.shape[1], dtype=np.int64)
+    with _Threads(count.size):
+        _hist_total(plan.hist, count)
+    return count
+
+
+@njit(cache=True, nogil=True, parallel=True)
+def _hist_total(hist, out):
+    """``out = hist.sum(axis=0)`` over blocks of cells."""
+    nch, nc = hist.shape
+    nblk = 64 if nc >= 64 * 1024 else 1
+    for b in prange(nblk):
+        for c in range(b * nc // nblk, (b + 1) * nc // nblk):
+            s = 0
+            for ch in range(nch):
+                s += hist[ch, c]
+            out[c] = s
 
 
 def stream_sort_planned(plan, x, v, dt, lengths, inv_dx, shape, x_out, v_out, count, start) -> bool:

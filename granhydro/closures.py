@@ -190,7 +190,8 @@ class Closure:
 
 
 def _chi_cs(phi):
-    return (1.0 - 0.5 * phi) / (1.0 - phi) ** 3
+    u = 1.0 - phi  # a product, not a power: the same floats in numpy and in the compiled kernels
+    return (1.0 - 0.5 * phi) / (u * u * u)
 
 
 def _dlnchi_cs(phi):

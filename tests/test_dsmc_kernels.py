@@ -304,3 +304,32 @@ def test_compile_note_names_a_first_compile_of_the_dsmc_kernels(monkeypatch):
     assert note is not None and "compiling the DSMC kernels" in note
     monkeypatch.setattr(numba_cache, "in_disk_cache", lambda k: k is K._count_chunks)  # some kernels compiled
     assert compiled.compile_note("numba") is None
+
+
+def test_smoothed_cells_gives_the_floats_of_the_numpy_densities_and_chi():
+    """The compiled step's one-pass densities (dsmc.kernels.smoothed_cells) against the numpy reference they replace:
+    CellDensity.relaxed of count * w_coll, phi_from_n and the Carnahan-Starling chi of granhydro.closures, bit for
+    bit, on 1 and 2 threads (above and below the threading threshold), and the largest phi."""
+    from dsmc import kernels as K
+    from dsmc.spatial import CellDensity
+    from granhydro.closures import get_closure, phi_from_n
+
+    cs = get_closure("carnahan_starling")
+    rng = np.random.default_rng(3)
+    for nc in (1000, 300_000):
+        count = rng.poisson(2.4, size=nc).astype(np.int64)
+        w = 0.0713
+        dens = CellDensity(rng.uniform(0.05, 0.5, size=nc), 0.1, 1.0)
+        n_ref = dens.relaxed(count * w)
+        phi_ref = phi_from_n(n_ref)
+        for threads in (1, 2):
+            K.set_threads(threads)
+            try:
+                n, phi, chi, top = K.smoothed_cells(count, w, dens.n_bar, dens.eps, True)
+                n2, phi2, chi2, top2 = K.smoothed_cells(count, w, dens.n_bar, dens.eps, False)
+            finally:
+                K.set_threads(None)
+            assert np.array_equal(n, n_ref) and np.array_equal(phi, phi_ref)
+            assert np.array_equal(chi, cs.chi(phi_ref))
+            assert top == float(phi_ref.max()) and top2 == top and chi2 is None
+            assert np.array_equal(n2, n_ref) and np.array_equal(phi2, phi_ref)

@@ -245,10 +245,10 @@ def test_refused_wall_step_leaves_counters_and_generator_as_before(monkeypatch):
     before = (dict(b.walls.energy), dict(b.walls.impulse), b.rng.bit_generator.state, b.x.copy(), b.v.copy(),
               b.step_count, b.collisions)
 
-    def refuse(n_cell, s1):
+    def refuse(phi_max, s1):
         raise DSMCError("injected")
 
-    monkeypatch.setattr(b, "_smoothed", refuse)
+    monkeypatch.setattr(b, "_check_phi", refuse)
     with pytest.raises(DSMCError, match="injected"):
         b.step()
     monkeypatch.undo()

@@ -119,6 +119,7 @@ class SceneDSMC:
         # the automatic cells (dsmc.subcells = 0) follow the local density during the run (_follow_density)
         self.adaptive = bool(d) and not cfg.subcells
         self._cap_warned = False
+        self._step_warned = False
         self.kernel = resolve_kernel(scene)
         self.box = box_of(self.out_grid)
         self.replica = int(replica)
@@ -274,7 +275,27 @@ class SceneDSMC:
             st = self._step_numpy(s1, t1, dt)
         if self.homogeneous:
             self._homogeneous_after(st, dt)
+        else:
+            self._watch_step()
         return st
+
+    def _watch_step(self) -> None:
+        """Every :data:`dsmc.cellsize.REGRID_EVERY` steps, the step in local collision times at the densest output
+        cell (:func:`dsmc.stepsize.local_step`); one :class:`dsmc.stepsize.StepSizeWarning` per replica above
+        :data:`dsmc.stepsize.STEP_WARN_ABOVE`."""
+        from .cellsize import REGRID_EVERY
+
+        if self._step_warned or self.step_count % REGRID_EVERY:
+            return
+        from . import stepsize
+
+        step_local, phi, theta = stepsize.local_step(self)
+        if step_local > stepsize.STEP_WARN_ABOVE:
+            self._step_warned = True
+            import warnings
+
+            warnings.warn(stepsize.step_warning(self.cfg.step, step_local, phi, theta, self.step_count, self.s),
+                          stepsize.StepSizeWarning, stacklevel=3)
 
     # --- the homogeneous scene's clock and rescaling -------------------------------------------
     #: rescale the internal velocities to T = 1 when their temperature falls below this

@@ -13,6 +13,7 @@ from granhydro.closures import phi_from_n
 
 from .sampling import to_physical
 from .cellsize import cell_over_l
+from .stepsize import local_step
 
 __all__ = ["diagnostics", "make_snapshot"]
 
@@ -69,6 +70,7 @@ def diagnostics(sim) -> dict:
         "omega_max": sim.omega_max,
         "max_phi_smoothed": float(phi_from_n(sim.density.n_bar.max())),
         "cell_over_l": cell_over_l(sim),
+        "step_local": local_step(sim)[0],
         "subcells": sim.subcells,
     })
     if getattr(sim, "walls", None) is not None:  # cumulative wall energies and impulses (dsmc/walls.py)

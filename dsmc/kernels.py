@@ -1288,6 +1288,13 @@ def enskog_stage_threaded(base, v, x, start, count, inv_dx, shape, chi_cell, w_c
 # every candidate by construction; `violations` counts any candidate above it (round-off only).
 
 
+@njit(inline="always")
+def _q_of(a, s):
+    """A cell's ``Q_k = max(sum_j (v_jk)_+, sum_j (-v_jk)_+)`` from ``a = sum_j |v_jk|`` and ``s = sum_j v_jk``: the
+    start-of-step pass and the in-step refreshes compute it alike, so an unchanged cell keeps its floats."""
+    return 0.5 * (a + abs(s))
+
+
 @njit(cache=True, nogil=True, parallel=True)
 def _enskog_cell_sums(v, start, count, chi_cell, parent, sp, P, Q, part):
     """Per particle its speed ``sp``; per collision cell the speed sum ``P`` and ``Q[c, k]`` (see the block comment;
@@ -1354,9 +1361,9 @@ def _enskog_cell_sums(v, start, count, chi_cell, parent, sp, P, Q, part):
                 s2 += x2
                 a2 += abs(x2)
             P[c] = Ps
-            q0 = 0.5 * (a0 + abs(s0))
-            q1 = 0.5 * (a1 + abs(s1))
-            q2 = 0.5 * (a2 + abs(s2))
+            q0 = _q_of(a0, s0)
+            q1 = _q_of(a1, s1)
+            q2 = _q_of(a2, s2)
             Q[c, 0] = q0
             Q[c, 1] = q1
             Q[c, 2] = q2
@@ -1451,25 +1458,25 @@ def _refresh_cell(v0, v1, v2, sp, start, count, cc, P, Qc, Qe, M, parent, oshape
     s = start[cc]
     n = count[cc]
     Ps = 0.0
+    s0 = 0.0
     a0 = 0.0
-    b0 = 0.0
+    s1 = 0.0
     a1 = 0.0
-    b1 = 0.0
+    s2 = 0.0
     a2 = 0.0
-    b2 = 0.0
     for p in range(s, s + n):
         Ps += sp[p]
-        a0 += max(v0[p], 0.0)
-        b0 += max(-v0[p], 0.0)
-        a1 += max(v1[p], 0.0)
-        b1 += max(-v1[p], 0.0)
-        a2 += max(v2[p], 0.0)
-        b2 += max(-v2[p], 0.0)
+        s0 += v0[p]
+        a0 += abs(v0[p])
+        s1 += v1[p]
+        a1 += abs(v1[p])
+        s2 += v2[p]
+        a2 += abs(v2[p])
     P[cc] = Ps
     o = parent[cc]
-    q0 = max(a0, b0)
-    q1 = max(a1, b1)
-    q2 = max(a2, b2)
+    q0 = _q_of(a0, s0)
+    q1 = _q_of(a1, s1)
+    q2 = _q_of(a2, s2)
     Qc[cc, 0] = q0
     Qc[cc, 1] = q1
     Qc[cc, 2] = q2

@@ -58,7 +58,7 @@ from .collisions import RoundStats
 from .sampling import CellSampler, collision_rows
 from .setup import Init, box_of, initial_particles, mode_projector
 from .spatial import CellDensity, CellGrid, CellIndex, enskog_candidates, ntc_candidates, process_recorded, stream
-from .spatial import SortedCellIndex
+from .spatial import SortedCellIndex, box_halfwidths, box_mean
 
 __all__ = ["SceneDSMC", "DSMCError", "resolve_scheme", "resolve_kernel"]
 
@@ -400,11 +400,24 @@ class SceneDSMC:
         self.last_dt = dt
         return st
 
+    def _chi_box(self):
+        """``(shape, h, periodic)`` of the box of collision cells whose mean smoothed density chi sees
+        (``dsmc.chi_width``: :func:`dsmc.spatial.box_halfwidths`; truncated at walls); ``h = None``: the cell alone."""
+        g = self.coll_grid
+        if not g.dimension:
+            return None, None, None
+        h = box_halfwidths(self.cfg.chi_width, g.dx)
+        if not any(h):
+            return None, None, None
+        walled = self.walls.walled if getattr(self, "walls", None) is not None else (False,) * g.dimension
+        return tuple(int(n) for n in g.shape), h, tuple(not w for w in walled)
+
     def _smoothed(self, n_cell: np.ndarray, s1: float) -> tuple[np.ndarray, np.ndarray]:
-        """The relaxed cell densities ``n_bar`` and their ``phi_bar`` for the step to ``s1``, not yet committed;
-        :class:`DSMCError` when the smoothed local phi leaves the closure's range."""
+        """The relaxed cell densities ``n_bar`` for the step to ``s1`` (not yet committed) and the ``phi`` chi sees
+        (of their box means, :meth:`_chi_box`); :class:`DSMCError` when that phi leaves the closure's range."""
         n_bar = self.density.relaxed(n_cell)
-        phi_bar = phi_from_n(n_bar)
+        shape, h, periodic = self._chi_box()
+        phi_bar = phi_from_n(n_bar if h is None else box_mean(n_bar, shape, h, periodic))
         self._check_phi(float(np.max(phi_bar)), s1)
         return n_bar, phi_bar
 
@@ -420,7 +433,7 @@ class SceneDSMC:
         (:func:`dsmc.kernels.smoothed_cells`; the same floats): ``(n_bar, phi_bar, chi)``."""
         cs = getattr(self.closure, "kind", None) is ContactClosure.CARNAHAN_STARLING  # other closures: their chi
         n_bar, phi_bar, chi_c, phi_top = self._K.smoothed_cells(count, self.w_coll, self.density.n_bar,
-                                                                 self.density.eps, cs)
+                                                                 self.density.eps, cs, *self._chi_box())
         self._check_phi(phi_top, s1)
         if chi_c is None:
             chi_c = np.ascontiguousarray(self.closure.chi(phi_bar), dtype=float)
@@ -748,7 +761,9 @@ class SceneDSMC:
             self.alpha, self.scene.material.phi, self.closure, T0=self.T0, transport=self.hcs.transport, code_run="dsmc",
             hcs_cooling=cools_freely(self.scene),
             scheme=self.scheme.value, kernel=self.kernel.value, particles=self.N, replicas=c.replicas,
-            step_mean_free_times=c.step, window_s=c.window, chi_density=f"smoothed midpoint cell, chi_relax = {c.chi_relax}",
+            step_mean_free_times=c.step, window_s=c.window,
+            chi_density=(f"smoothed density (chi_relax = {c.chi_relax} mean free times) of the contact midpoint's "
+                         f"collision cell, averaged over a box of chi_width = {c.chi_width:g} sigma about it"),
             cells=self.out_grid.ncells, **self._cells_meta(),
             box_sigma=" x ".join(f"{L:.6g}" for L in self.out_grid.lengths) or "homogeneous",
             time_unit="time: physical t (code units); scaled_time: s with ds = nu_H dt (Haff reference)",

@@ -78,7 +78,7 @@ __all__ = ["stream_and_sort", "cell_vmax", "neighbourhood_max", "ntc_stage", "se
            "homogeneous_stage", "ntc_cells_stage", "stream_and_sort_threaded", "enskog_stage_threaded",
            "unit_states", "THREAD_MIN_PARTICLES", "set_threads", "HOMOGENEOUS_GROUP", "enskog_stage",
            "StreamPlan", "stream_counts", "stream_sort_planned", "ntc_stage_next", "EnskogWork",
-           "smoothed_cells"]
+           "smoothed_cells", "box_mean"]
 
 #: particles per group of the homogeneous scene's threaded stage (3 x 8 x 32768 B = 768 KiB: in L2)
 HOMOGENEOUS_GROUP = 32768
@@ -1009,19 +1009,134 @@ def _smoothed_chunks(count, w_coll, n_bar, eps, cs, n_out, phi_out, chi_out, par
         part[ch] = m
 
 
-def smoothed_cells(count, w_coll: float, n_bar, eps: float, cs: bool):
+def smoothed_cells(count, w_coll: float, n_bar, eps: float, cs: bool, shape=None, h=None, periodic=None):
     """The step's smoothed cell densities in one pass: ``n = n_bar + eps (count w_coll - n_bar)`` (the floats of
-    :meth:`dsmc.spatial.CellDensity.relaxed` of ``count * w_coll``), ``phi = pi n / 6``, and with ``cs`` the
-    Carnahan-Starling ``chi(phi)`` (else ``None``: the caller evaluates its closure).  Returns ``(n, phi, chi,
-    max phi)``; nothing is changed in place."""
+    :meth:`dsmc.spatial.CellDensity.relaxed` of ``count * w_coll``); then the density chi sees, ``n_chi`` (with
+    ``h``: :func:`box_mean` of ``n`` over the box of ``2 h + 1`` cells per axis of the grid ``shape``, wrapped on
+    the ``periodic`` axes; else ``n`` itself), its ``phi = pi n_chi / 6`` and with ``cs`` the Carnahan-Starling
+    ``chi(phi)`` (else ``None``: the caller evaluates its closure).  Returns ``(n, phi, chi, max phi)``; nothing is
+    changed in place."""
     nc = count.shape[0]
     n_out = np.empty(nc)
     phi_out = np.empty(nc)
+    boxed = h is not None and any(int(a) > 0 for a in h)
     chi_out = np.empty(nc if cs else 0)
     with _Threads(nc) as threads:
         part = np.empty(max(1, min(int(threads), nc)))
-        _smoothed_chunks(count, float(w_coll), n_bar, float(eps), bool(cs), n_out, phi_out, chi_out, part)
+        _smoothed_chunks(count, float(w_coll), n_bar, float(eps), bool(cs and not boxed), n_out, phi_out, chi_out,
+                         part)
+        if boxed:
+            n_chi = box_mean(n_out, shape, h, periodic)
+            _phi_chi_chunks(n_chi, bool(cs), phi_out, chi_out, part)
     return n_out, phi_out, (chi_out if cs else None), float(part.max()) if nc else -math.inf
+
+
+@njit(cache=True, nogil=True, parallel=True)
+def _phi_chi_chunks(n, cs, phi_out, chi_out, part):
+    nc = n.shape[0]
+    nch = part.shape[0]
+    c6 = math.pi / 6.0
+    for ch in prange(nch):
+        m = -np.inf
+        for c in range(ch * nc // nch, (ch + 1) * nc // nch):
+            ph = c6 * n[c]
+            phi_out[c] = ph
+            if cs:
+                chi_out[c] = _chi_cs(ph)
+            if ph > m:
+                m = ph
+        part[ch] = m
+
+
+@njit(inline="always")
+def _box_src(i, j, n, per):
+    """The cell ``i + j`` along an axis of ``n`` cells (wrapped when ``per``), -1 beyond a truncated end."""
+    q = i + j
+    if q < 0 or q >= n:
+        if not per:
+            return -1
+        q %= n
+    return q
+
+
+@njit(cache=True, nogil=True, parallel=True)
+def _box_x(src, dst, h, per):
+    """:func:`_box_yz` along the last (fastest) index."""
+    n2, n1, n0 = src.shape
+    for r in prange(n2 * n1):
+        i2 = r // n1
+        i1 = r % n1
+        for i0 in range(n0):
+            dst[i2, i1, i0] = 0.0
+        for j in range(-h, h + 1):
+            lo = min(max(0, -j), n0)
+            hi = max(min(n0, n0 - j), lo)
+            for t in range(hi - lo):  # unsigned indices: no negative-index wrap test, so the loop vectorises
+                dst[i2, i1, np.uint64(lo + t)] += src[i2, i1, np.uint64(lo + j + t)]
+            if per:
+                for i0 in range(0, lo):
+                    dst[i2, i1, i0] += src[i2, i1, (i0 + j) % n0]
+                for i0 in range(hi, n0):
+                    dst[i2, i1, i0] += src[i2, i1, (i0 + j) % n0]
+        if per:
+            for i0 in range(n0):
+                dst[i2, i1, i0] /= 2 * h + 1
+        else:
+            for i0 in range(n0):
+                dst[i2, i1, i0] /= min(n0 - 1, i0 + h) - max(0, i0 - h) + 1
+
+
+@njit(cache=True, nogil=True, parallel=True)
+def _box_yz(src, dst, axis, h, per):
+    """``dst`` = the mean of ``src`` over ``2 h + 1`` cells along ``axis`` (1: the middle, 2: the first index of
+    these (n2, n1, n0) arrays), wrapped (``per``) or truncated; the sums in the order of
+    :func:`dsmc.spatial.box_mean` (from 0, the offsets ascending), whole rows at a time."""
+    n2, n1, n0 = src.shape
+    n = n1 if axis == 1 else n2
+    for r in prange(n2 * n1):
+        i2 = r // n1
+        i1 = r % n1
+        i = i1 if axis == 1 else i2
+        for i0 in range(n0):
+            dst[i2, i1, i0] = 0.0
+        k = 0
+        for j in range(-h, h + 1):
+            q = _box_src(i, j, n, per)
+            if q < 0:
+                continue
+            if axis == 1:
+                for i0 in range(n0):
+                    dst[i2, i1, i0] += src[i2, q, i0]
+            else:
+                for i0 in range(n0):
+                    dst[i2, i1, i0] += src[q, i1, i0]
+            k += 1
+        for i0 in range(n0):
+            dst[i2, i1, i0] /= k
+
+
+def box_mean(values, shape, h, periodic) -> np.ndarray:
+    """Compiled :func:`dsmc.spatial.box_mean` (the same floats; parallel over rows)."""
+    d = len(shape)
+    dims = [int(shape[a]) if a < d else 1 for a in range(3)]
+    # flat axis 0 fastest = C order (z, y, x); values are only read: the passes go values -> A -> B -> A
+    src = np.ascontiguousarray(values, dtype=float).reshape(dims[2], dims[1], dims[0])
+    bufs = [np.empty_like(src), None]
+    k = 0
+    with _Threads(src.size):
+        for a in range(d):
+            ha = int(h[a])
+            if ha <= 0 or dims[a] == 1:
+                continue
+            if bufs[k] is None:
+                bufs[k] = np.empty_like(src)
+            dst = bufs[k]
+            if a == 0:
+                _box_x(src, dst, ha, bool(periodic[a]))
+            else:
+                _box_yz(src, dst, a, ha, bool(periodic[a]))
+            src, k = dst, 1 - k
+    return src.reshape(-1).copy() if src.base is values or src is values else src.reshape(-1)
 
 
 class StreamPlan:

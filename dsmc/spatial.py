@@ -140,6 +140,35 @@ class SortedCellIndex:
     pick = CellIndex.pick
 
 
+def box_halfwidths(width: float, dx) -> tuple[int, ...]:
+    """Cells on each side of a cell in the box of ``width`` (sigma) per axis: ``round(width / (2 dx))``, so the
+    box of ``2 h + 1`` cells spans about ``width + dx`` (``width = 0``: the cell alone)."""
+    return tuple(int(math.floor(float(width) / (2.0 * float(h)) + 0.5)) if width > 0 else 0 for h in dx)
+
+
+def box_mean(values: np.ndarray, shape, h, periodic) -> np.ndarray:
+    """The mean of ``values`` (flat, axis 0 fastest) over the box of ``2 h[a] + 1`` cells about each cell, axis by
+    axis (separable): wrapped on a periodic axis, truncated at the ends of the others (the mean of the cells
+    inside).  The reference of :func:`dsmc.kernels.box_mean` (the same floats: the same sums in the same order)."""
+    arr = np.asarray(values, dtype=float).reshape(tuple(shape), order="F")
+    for a, (ha, per) in enumerate(zip(h, periodic)):
+        n = arr.shape[a]
+        if ha <= 0 or n == 1:
+            continue
+        acc = np.zeros_like(arr)
+        cnt = np.zeros(n)
+        idx = np.arange(n)
+        for j in range(-ha, ha + 1):
+            src = (idx + j) % n if per else idx + j
+            ok = np.ones(n, dtype=bool) if per else (src >= 0) & (src < n)
+            take = np.take(arr, np.where(ok, src, 0), axis=a)
+            mask = ok.reshape([-1 if b == a else 1 for b in range(arr.ndim)])
+            acc = acc + np.where(mask, take, 0.0)
+            cnt += ok
+        arr = acc / cnt.reshape([-1 if b == a else 1 for b in range(arr.ndim)])
+    return np.ascontiguousarray(arr.reshape(-1, order="F"))
+
+
 class CellDensity:
     """The smoothed collision-cell density ``n_bar`` that ``chi`` is evaluated at.
 

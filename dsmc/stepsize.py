@@ -16,7 +16,7 @@ unresolved -1.2 +- 1.7 % measured there.
 densest smoothed output cell, with the temperature of that cell's particles. It is a largest value over
 the cells, so in a uniform gas it reads above ``dsmc.step`` by the density noise (about 1.3x at 60
 particles per output cell). The engine warns once per replica (:class:`StepSizeWarning`) when it passes
-:data:`STEP_WARN_ABOVE`.
+:data:`STEP_WARN_ABOVE` (0.63, where the expected change reaches 2 %).
 """
 from __future__ import annotations
 
@@ -24,16 +24,19 @@ import math
 
 import numpy as np
 
-__all__ = ["STEP_WARN_ABOVE", "StepSizeWarning", "transport_rate_bias", "local_step", "step_warning"]
+__all__ = ["STEP_WARN_ABOVE", "WARN_BIAS", "StepSizeWarning", "transport_rate_bias", "local_step", "step_warning"]
 
-#: Local steps (collision times) above which the engine warns: the first measured bias (docs/accuracy.md)
-STEP_WARN_ABOVE = 0.5
 #: The shear-mode rate's relative change at step 1 (docs/accuracy.md), the coefficient of the quadratic law
 _BIAS_AT_STEP_1 = -0.051
+#: Expected transport change above which the engine warns
+WARN_BIAS = 0.02
+#: Local steps (collision times) above which the engine warns: where the quadratic law passes WARN_BIAS (0.63;
+#: so step 0.5, whose uniform-gas reading is 0.52-0.54 with the density noise, does not warn)
+STEP_WARN_ABOVE = math.sqrt(WARN_BIAS / -_BIAS_AT_STEP_1)
 
 
 class StepSizeWarning(UserWarning):
-    """The step is longer than half a local collision time in the densest region: transport biased there."""
+    """The step is long in local collision times in the densest region: transport biased there by more than 2 %."""
 
 
 def transport_rate_bias(step_local: float) -> float:
@@ -82,4 +85,4 @@ def step_warning(step: float, step_local: float, phi: float, theta: float, step_
             f"{step_local:.2g} local collision times per step at step {step_count}, s = {s:.4g}; expect its "
             f"transport rates there about {100 * transport_rate_bias(step_local):+.1f} % off (docs/accuracy.md, "
             f"\"DSMC time step on the shear mode\"); lower dsmc.step to keep the densest region below "
-            f"{STEP_WARN_ABOVE:g}")
+            f"{STEP_WARN_ABOVE:.2f}")

@@ -345,6 +345,7 @@ class DSMCSettings:
     window: float = field(default=1.0, metadata=_meta("1/nu_H (s)", 0.0, None, doc="time window each VTK snapshot averages over (0: one step)"))
     blocks: int = field(default=4, metadata=_meta("-", 2, 64, doc="sub-blocks per window for single-replica standard errors"))
     chi_relax: float = field(default=1.0, metadata=_meta("mean free times", 0.0, None, doc="relaxation time of the smoothed cell density chi is evaluated at (0: instantaneous)"))
+    chi_width: float = field(default=1.0, metadata=_meta("sigma", 0.0, 100.0, doc="width of the box of collision cells whose mean smoothed density chi sees at a contact midpoint (0: the midpoint's cell alone)"))
     scheme: DSMCScheme = field(default=DSMCScheme.AUTO, metadata=_meta("-", doc="auto | enskog | ntc"))
     seed: int = field(default=0, metadata=_meta("-", 0, None, doc="seed of the first replica"))
     kernel: DSMCKernel = field(default=DSMCKernel.AUTO, metadata=_meta("-", doc="auto | numpy | numba (collision-stage implementation)"))

@@ -1529,7 +1529,7 @@ def _axis_span(r, n):
     return -r, r
 
 
-@njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True, parallel=True)
 def _out_neighbourhood(src, dst, oshape, Ro, use_min, tmp):
     """``dst[:, o]`` = max (``use_min``: min) of ``src[:, o']`` over the output cells ``o'`` within ``Ro[a]`` cells
     of ``o`` along each axis (periodic); ``src``/``dst``/``tmp`` (scratch) of shape ``(m, n_out)``, ``m <= tmp``'s.
@@ -1545,7 +1545,7 @@ def _out_neighbourhood(src, dst, oshape, Ro, use_min, tmp):
         outer = src.shape[1] // (inner * na)
         lo, hi = _axis_span(Ro[a], na)
         out = dst if (d - 1 - a) % 2 == 0 else tmp  # the last pass writes dst
-        for k in range(m):
+        for k in prange(m):  # the rows are independent (a thread each)
             sk = cur[k]
             ok = out[k]
             for u in range(outer):
@@ -1728,7 +1728,7 @@ def _enskog_local_cells(rs, v, x, start, count, inv_dx, shape, chi_cell, w_coll,
             if not ua < chb * (abs(w0) * Qc[cp, 0] + abs(w1) * Qc[cp, 1] + abs(w2) * Qc[cp, 2]
                                + Qc[cp, 3] * max(-viw, 0.0)):
                 continue
-            ncp = count[cp]
+            ncp = int(Qc[cp, 3])  # the count, in the line the pretest just read
             sc = start[cp]
             sraw = 0.0
             for p in range(sc, sc + ncp):  # branch-free: half the terms are negative, unpredictably

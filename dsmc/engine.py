@@ -404,7 +404,7 @@ class SceneDSMC:
         """``(shape, h, periodic)`` of the box of collision cells whose mean smoothed density chi sees
         (``dsmc.chi_width``: :func:`dsmc.spatial.box_halfwidths`; truncated at walls); ``h = None``: the cell alone."""
         g = self.coll_grid
-        if not g.dimension:
+        if not g.dimension or getattr(self.closure, "kind", None) is ContactClosure.BOLTZMANN:  # chi = 1 anyway
             return None, None, None
         h = box_halfwidths(self.cfg.chi_width, g.dx)
         if not any(h):

@@ -11,7 +11,7 @@ def add_parser(sub):
         description=(
             "Run a granhydro scene with the DSMC (section 4 of Brey, Dufty & Santos 1997): the same case keys as "
             "granhydro run plus the [dsmc] section (particles, replicas, subcells, step, window, blocks, chi_relax, "
-            "scheme, seed).  Overrides: section.key=value (TOML values), e.g. dsmc.particles=50000.  Writes the "
+            "chi_width, scheme, seed).  Overrides: section.key=value (TOML values), e.g. dsmc.particles=50000.  Writes the "
             "resolved case, diagnostics.csv (replica means and <col>_stderr when --replicas > 1), window-averaged "
             "VTK fields with <name>_stderr, and checkpoints per replica (output.checkpoint_every steps and at every "
             "stop, Ctrl-C included: exit 130).  --restart OUTDIR continues a run from its checkpoints (the same "

@@ -990,32 +990,21 @@ _chi_cs = njit(inline="always")(_closures._chi_cs)
 
 
 @njit(cache=True, nogil=True, parallel=True)
-def _smoothed_chunks(count, w_coll, n_bar, eps, cs, n_out, phi_out, chi_out, part):
+def _relaxed_chunks(count, w_coll, n_bar, eps, n_out, nch):
     nc = count.shape[0]
-    nch = part.shape[0]
-    c6 = math.pi / 6.0
     for ch in prange(nch):
-        m = -np.inf
         for c in range(ch * nc // nch, (ch + 1) * nc // nch):
             nb = n_bar[c]
-            nn = nb + eps * (count[c] * w_coll - nb)
-            ph = c6 * nn
-            n_out[c] = nn
-            phi_out[c] = ph
-            if cs:
-                chi_out[c] = _chi_cs(ph)
-            if ph > m:
-                m = ph
-        part[ch] = m
+            n_out[c] = nb + eps * (count[c] * w_coll - nb)
 
 
 def smoothed_cells(count, w_coll: float, n_bar, eps: float, cs: bool, shape=None, h=None, periodic=None):
-    """The step's smoothed cell densities in one pass: ``n = n_bar + eps (count w_coll - n_bar)`` (the floats of
+    """The step's smoothed cell densities: ``n = n_bar + eps (count w_coll - n_bar)`` (the floats of
     :meth:`dsmc.spatial.CellDensity.relaxed` of ``count * w_coll``); then the density chi sees, ``n_chi`` (with
     ``h``: :func:`box_mean` of ``n`` over the box of ``2 h + 1`` cells per axis of the grid ``shape``, wrapped on
     the ``periodic`` axes; else ``n`` itself), its ``phi = pi n_chi / 6`` and with ``cs`` the Carnahan-Starling
-    ``chi(phi)`` (else ``None``: the caller evaluates its closure).  Returns ``(n, phi, chi, max phi)``; nothing is
-    changed in place."""
+    ``chi(phi)`` (else ``None``: the caller evaluates its closure), in compiled passes.  Returns ``(n, phi, chi,
+    max phi)``; nothing is changed in place."""
     nc = count.shape[0]
     n_out = np.empty(nc)
     phi_out = np.empty(nc)
@@ -1023,11 +1012,9 @@ def smoothed_cells(count, w_coll: float, n_bar, eps: float, cs: bool, shape=None
     chi_out = np.empty(nc if cs else 0)
     with _Threads(nc) as threads:
         part = np.empty(max(1, min(int(threads), nc)))
-        _smoothed_chunks(count, float(w_coll), n_bar, float(eps), bool(cs and not boxed), n_out, phi_out, chi_out,
-                         part)
-        if boxed:
-            n_chi = box_mean(n_out, shape, h, periodic)
-            _phi_chi_chunks(n_chi, bool(cs), phi_out, chi_out, part)
+        _relaxed_chunks(count, float(w_coll), n_bar, float(eps), n_out, part.size)
+        n_chi = box_mean(n_out, shape, h, periodic) if boxed else n_out
+        _phi_chi_chunks(n_chi, bool(cs), phi_out, chi_out, part)
     return n_out, phi_out, (chi_out if cs else None), float(part.max()) if nc else -math.inf
 
 

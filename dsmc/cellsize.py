@@ -95,11 +95,19 @@ def _floor(scene: Scene) -> int:
     return max(1, int((scene.dsmc.particles / (DSMC_MIN_PER_CELL * ncells)) ** (1.0 / d)))
 
 
+def capped_density(n: float, closure) -> float:
+    """``n`` capped at the closure's range (``phi_max``). chi sees box means of the cell densities
+    (``dsmc.chi_width``), so a single cell, or an output cell narrower than the box, may pass ``phi_max`` while the
+    run stays valid. The cell-size and step heuristics then take the range's edge instead of raising."""
+    top = float(getattr(closure, "phi_max", float("nan")))
+    return min(float(n), float(n_from_phi(top))) if math.isfinite(top) else float(n)
+
+
 def subcells_for_density(scene: Scene, n: float, dx_out: float | None = None) -> int:
     """The fewest collision cells per output cell per axis that keep ``dx <= l/4`` at density ``n``
     (``l = v0 / nu`` there: shorter in denser regions), uncapped.  ``dx_out``: the scene's largest output-cell
     side (sigma) when the caller has it (computing it solves for the scene's box: about 20 ms)."""
-    l_n = mean_free_path_l(float(n), scene.material.closure_obj)
+    l_n = mean_free_path_l(capped_density(n, scene.material.closure_obj), scene.material.closure_obj)
     dx = _dx_out(scene) if dx_out is None else float(dx_out)
     return max(1, math.ceil(dx / (TARGET_CELL_OVER_L * l_n) - 1e-9))
 
@@ -120,11 +128,12 @@ def local_subcells(scene: Scene, n_max: float, current: int, dx_out: float | Non
 
 def cell_over_l(sim) -> float:
     """``dx / l`` of a running replica at its densest smoothed collision cell (``l`` there: the local
-    mean free path ``v0 / nu`` at ``n_bar``, shorter than at the mean density); nan in 0D."""
+    mean free path ``v0 / nu`` at ``n_bar``, capped at the closure's range, :func:`capped_density`; shorter than
+    at the mean density); nan in 0D."""
     g = sim.coll_grid
     if not g.dimension:
         return float("nan")
     n = float(np.max(sim.density.n_bar))
     if not n > 0:
         return float("nan")
-    return max(g.dx) / mean_free_path_l(n, sim.closure)
+    return max(g.dx) / mean_free_path_l(capped_density(n, sim.closure), sim.closure)

@@ -141,8 +141,10 @@ class SortedCellIndex:
 
 
 def box_halfwidths(width: float, dx) -> tuple[int, ...]:
-    """Cells on each side of a cell in the box of ``width`` (sigma) per axis: ``round(width / (2 dx))``, so the
-    box of ``2 h + 1`` cells spans about ``width + dx`` (``width = 0``: the cell alone)."""
+    """Cells on each side of a cell in the box of ``width`` (sigma) per axis: ``h = round(width / (2 dx))``, the
+    cells whose centres lie within about ``width / 2`` (``width = 0``: the cell alone).  The box of ``2 h + 1``
+    cells spans ``width + dx`` to within ``dx``: 5 cells (1.28 sigma) at ``dx = 0.256``, 3 cells (up to 3 sigma)
+    for ``width / 3 < dx <= width``, the cell alone above."""
     return tuple(int(math.floor(float(width) / (2.0 * float(h)) + 0.5)) if width > 0 else 0 for h in dx)
 
 

@@ -4,7 +4,7 @@
 (docs/dsmc_scenes.md). Where the gas clusters, the local Enskog collision frequency
 ``omega_E = 4 sqrt(pi) chi n sigma^2 sqrt(T/m)`` (docs/theory.md) is higher, so the same step is longer
 there in local collision times: about ``n chi sqrt(T)`` over its mean-density value. At phi = 0.4 in a
-phi = 0.1 gas that is 4 x 3.1 x sqrt(theta).
+phi = 0.1 gas that is 4 x 2.84 x sqrt(theta).
 
 The step error of DSMC transport was measured on the seeded shear mode (docs/accuracy.md, "DSMC time
 step on the shear mode"). Up to step 0.5, no bias is resolved (+-1.5 %). At step 1 the shear rate is
@@ -13,10 +13,11 @@ so this module's estimate is ``-5.1 % x step_local^2``: -1.3 % at 0.5, which is 
 unresolved -1.2 +- 1.7 % measured there.
 
 :func:`local_step` is the diagnostics column ``step_local``: the step in local collision times at the
-densest smoothed output cell, with the temperature of that cell's particles. It is a largest value over
-the cells, so in a uniform gas it reads above ``dsmc.step`` by the density noise (about 1.3x at 60
-particles per output cell). The engine warns once per replica (:class:`StepSizeWarning`) when it passes
-:data:`STEP_WARN_ABOVE` (0.63, where the expected change reaches 2 %).
+densest block of output cells (the cell alone from 500 particles per output cell, else the smallest odd block
+holding 500), with the temperature of that block's particles. It is a largest value over the cells, so in a
+uniform gas it reads above ``dsmc.step`` by the noise: 1.1-1.2x (tests bound it). The engine warns once per
+replica (:class:`StepSizeWarning`) when it passes :data:`STEP_WARN_ABOVE` (0.63, where the expected change
+reaches 2 %).
 """
 from __future__ import annotations
 
@@ -24,7 +25,8 @@ import math
 
 import numpy as np
 
-__all__ = ["STEP_WARN_ABOVE", "WARN_BIAS", "StepSizeWarning", "transport_rate_bias", "local_step", "step_warning"]
+__all__ = ["STEP_WARN_ABOVE", "WARN_BIAS", "MIN_PARTICLES", "block_halfwidth", "StepSizeWarning", "transport_rate_bias",
+           "local_step", "step_warning"]
 
 #: The shear-mode rate's relative change at step 1 (docs/accuracy.md), the coefficient of the quadratic law
 _BIAS_AT_STEP_1 = -0.051
@@ -46,33 +48,65 @@ def transport_rate_bias(step_local: float) -> float:
     return _BIAS_AT_STEP_1 * s * s
 
 
-def local_step(sim) -> tuple[float, float, float]:
-    """``(step_local, phi, theta)`` at the densest smoothed output cell of replica ``sim`` (read-only).
+#: Particles the estimate averages over at least: a block of output cells about the densest (its density noise)
+MIN_PARTICLES = 500
 
-    ``step_local = omega_E(n, T) dt``: ``n`` the cell's smoothed density, ``chi`` the closure's at it, ``T``
-    the temperature of the cell's particles (peculiar velocities about their mean), ``dt`` the last step.
-    ``theta = T / T_H``. The 0D scene steps on its own measured temperature, so it gives ``dsmc.step``.
-    It gives ``nan`` before the first step, and for a cell with fewer than 2 particles."""
+
+def block_halfwidth(sim) -> int:
+    """Output cells on each side of the block :func:`local_step` averages over: the smallest odd block side ``b``
+    with ``MIN_PARTICLES`` particles on average (``b = 1``, the cell alone, from 500 particles per output cell)."""
+    d = sim.out_grid.dimension
+    per_cell = sim.N / sim.out_grid.ncells
+    b = 1
+    while per_cell * b**d < MIN_PARTICLES and b < max(sim.out_grid.shape):
+        b += 2
+    return (b - 1) // 2
+
+
+def local_step(sim) -> tuple[float, float, float]:
+    """``(step_local, phi, theta)`` at the densest block of output cells of replica ``sim`` (read-only).
+
+    ``step_local = omega_E(n, T) dt``: ``n`` the block's mean smoothed density, ``chi`` the closure's at it (capped at
+    its range), ``T`` the temperature of the block's particles (peculiar velocities about their mean), ``dt`` the
+    last step, ``theta = T / T_H``. The block is the output cell alone from 500 particles per output cell, else the
+    smallest odd square (cube) of cells about it holding 500 on average (:func:`block_halfwidth`): a largest value
+    over the cells reads high by their noise, and that keeps it small. The 0D scene steps on its own measured
+    temperature, so it gives ``dsmc.step``. ``nan`` before the first step."""
     dt = getattr(sim, "last_dt", None)
     if not sim.out_grid.dimension:
         return float(sim.cfg.step), float(sim.scene.material.phi), float("nan")
     if dt is None:
         return float("nan"), float("nan"), float("nan")
+    from granhydro.closures import SQRT_PI, phi_from_n
+
+    from .cellsize import capped_density
+    from .spatial import box_mean
+
+    g = sim.out_grid
+    shape = tuple(int(n) for n in g.shape)
+    walls = getattr(sim, "walls", None)
+    periodic = tuple(not w for w in walls.walled) if walls is not None else (True,) * g.dimension
+    h = block_halfwidth(sim)
+    hs = tuple(min(h, (n - 1) // 2) for n in shape)
     n_out = sim.out_density()
-    o = int(np.argmax(n_out))
-    n = float(n_out[o])
+    n_blk = box_mean(n_out, shape, hs, periodic) if any(hs) else n_out
+    o = int(np.argmax(n_blk))
+    centre = np.unravel_index(o, shape, order="F")
+    axes = []
+    for c, n, ha, per in zip(centre, shape, hs, periodic):
+        js = np.arange(c - ha, c + ha + 1)
+        axes.append(js % n if per else js[(js >= 0) & (js < n)])
+    block = np.ravel_multi_index(np.ix_(*axes), shape, order="F").ravel()
     idx = sim.index
-    cells = np.flatnonzero(sim.parent == o)
-    parts = [idx.order[idx.start[c]:idx.start[c] + idx.count[c]] for c in cells if idx.count[c]]
-    if not parts:
+    cells = np.flatnonzero(np.isin(sim.parent, block) & (idx.count > 0))
+    if cells.size == 0:
         return float("nan"), float("nan"), float("nan")
-    p = np.concatenate(parts)
+    p = np.concatenate([idx.order[idx.start[c]:idx.start[c] + idx.count[c]] for c in cells])
     if p.size < 2:
         return float("nan"), float("nan"), float("nan")
     v = sim.v[:, p]
     T = float(np.sum(np.var(v, axis=1, ddof=1))) / 3.0
-    from granhydro.closures import SQRT_PI, phi_from_n
-
+    n = capped_density(float(n_blk[o]), sim.closure)
     phi = float(phi_from_n(n))
     chi = float(np.asarray(sim.closure.chi(np.array([phi])))[0])
     omega = 4.0 * SQRT_PI * chi * n * math.sqrt(max(T, 0.0))

@@ -41,7 +41,9 @@ def test_box_mean_reference_and_compiled(shape, h, periodic):
     v = rng.random(int(np.prod(shape)))
     keep = v.copy()
     ref = box_mean(v, shape, h, periodic)
-    for threads in (1, 2):
+    import numba
+
+    for threads in (1, 2) if numba.config.NUMBA_NUM_THREADS >= 2 else (1,):
         K.set_threads(threads)
         try:
             got = K.box_mean(v, shape, h, periodic)
@@ -144,3 +146,26 @@ def test_the_box_removes_the_convexity_bias_of_the_collision_rate():
     assert ex0 - ex1 > 3.0 * se, res
     assert abs((ex0 - ex1) - (pred0 - pred1)) < 3.0 * se, res
     assert abs(ex1) < 3.0 * se1, res
+
+
+@pytest.mark.parametrize("kernel", ["numba", "numpy"])
+def test_a_cell_beyond_the_closure_range_is_valid_when_its_box_is_not(kernel):
+    """chi sees box means, so one collision cell's smoothed density may pass the closure's phi_max (0.49) while
+    its box stays in range: the step goes on, and the diagnostics (cell_over_l, step_local) and the automatic
+    cells take the range's edge instead of raising.  A box beyond the range is still the step's DSMCError."""
+    from dsmc.engine import DSMCError
+    from dsmc.observables import diagnostics
+    from granhydro.closures import n_from_phi
+
+    sim = _sim(1.0, kernel=kernel, step=0.1)
+    sim.step()
+    sim.density.n_bar[123] = float(n_from_phi(0.7))  # one cell at phi 0.7: its 5 x 5 box at about 0.125
+    sim.step()
+    row = diagnostics(sim)
+    assert math.isfinite(row["cell_over_l"]) and math.isfinite(row["step_local"])
+    from dsmc.cellsize import local_subcells
+
+    assert local_subcells(sim.scene, float(n_from_phi(0.7)), sim.subcells)[1] >= 1  # at the range's edge
+    sim.density.n_bar[:] = float(n_from_phi(0.6))
+    with pytest.raises(DSMCError, match="exceeds the carnahan_starling closure's range"):
+        sim.step()

@@ -322,7 +322,7 @@ def test_smoothed_cells_gives_the_floats_of_the_numpy_densities_and_chi():
         dens = CellDensity(rng.uniform(0.05, 0.5, size=nc), 0.1, 1.0)
         n_ref = dens.relaxed(count * w)
         phi_ref = phi_from_n(n_ref)
-        for threads in (1, 2):
+        for threads in (1, 2) if _two_threads(K) else (1,):
             K.set_threads(threads)
             try:
                 n, phi, chi, top = K.smoothed_cells(count, w, dens.n_bar, dens.eps, True)

@@ -22,31 +22,35 @@ def _sim(step, N=20000, kernel="numba"):
 
 
 @pytest.mark.parametrize("kernel", ["numba", "numpy"])
-def test_step_local_is_omega_E_dt_of_the_densest_output_cell(kernel):
-    """``step_local`` against the same quantity computed here from the particles' positions: the particles of
-    the densest smoothed output cell (by their coordinates, not the engine's cell index), their temperature
-    about their mean velocity, and omega_E = 4 sqrt(pi) chi n sqrt(T) with the Carnahan-Starling chi written out."""
-    from dsmc.stepsize import local_step
+def test_step_local_is_omega_E_dt_of_the_densest_block(kernel):
+    """``step_local`` against the same quantity computed here from the particles' positions: the densest 3 x 3
+    block of output cells (312 particles per cell: the smallest odd block with 500), its mean smoothed density,
+    the temperature of its particles (found by their coordinates, not the engine's cell index) about their mean
+    velocity, and omega_E = 4 sqrt(pi) chi n sqrt(T) with the Carnahan-Starling chi written out."""
+    from dsmc.stepsize import block_halfwidth, local_step
 
     sim = _sim(0.1, kernel=kernel)
     assert math.isnan(local_step(sim)[0])  # no step yet
     for _ in range(5):
         sim.step()
+    assert block_halfwidth(sim) == 1
     got, phi, theta = local_step(sim)
-    n_out = sim.out_density()
-    o = int(np.argmax(n_out))
+    nx, ny = sim.out_grid.shape
+    n_out = sim.out_density().reshape((nx, ny), order="F")
+    n_blk = sum(np.roll(np.roll(n_out, -a, axis=0), -b, axis=1) for a in (-1, 0, 1) for b in (-1, 0, 1)) / 9.0
+    ox, oy = np.unravel_index(int(np.argmax(n_blk)), (nx, ny))
     dx = np.asarray(sim.out_grid.dx)
-    shape = sim.out_grid.shape
-    ij = np.minimum((sim.x / dx[:, None]).astype(int), np.array(shape)[:, None] - 1)
-    mine = (ij[0] + shape[0] * ij[1]) == o
+    ix = np.minimum((sim.x[0] / dx[0]).astype(int), nx - 1)
+    iy = np.minimum((sim.x[1] / dx[1]).astype(int), ny - 1)
+    mine = (((ix - ox + 1) % nx) <= 2) & (((iy - oy + 1) % ny) <= 2)
     v = sim.v[:, mine]
     T = sum(float(np.var(v[k], ddof=1)) for k in range(3)) / 3.0
-    n = float(n_out[o])
+    n = float(n_blk[ox, oy])
     ph = math.pi * n / 6.0
     chi = (1.0 - 0.5 * ph) / (1.0 - ph) ** 3
     want = 4.0 * math.sqrt(math.pi) * chi * n * math.sqrt(T) * sim.last_dt
-    assert got == pytest.approx(want, rel=1e-12)
-    assert phi == pytest.approx(ph, rel=1e-12) and theta == pytest.approx(T / sim.T_H(), rel=1e-12)
+    assert got == pytest.approx(want, rel=1e-10)
+    assert phi == pytest.approx(ph, rel=1e-12) and theta == pytest.approx(T / sim.T_H(), rel=1e-10)
 
 
 def test_the_step_is_step_collision_times_at_the_mean_density_and_T_H():
@@ -62,7 +66,7 @@ def test_the_step_is_step_collision_times_at_the_mean_density_and_T_H():
     ph = math.pi * n / 6.0
     chi = (1.0 - 0.5 * ph) / (1.0 - ph) ** 3
     assert 4.0 * math.sqrt(math.pi) * chi * n * math.sqrt(T_H) * sim.last_dt == pytest.approx(0.2, rel=1e-4)
-    assert 0.2 <= local_step(sim)[0] <= 0.32
+    assert 0.2 <= local_step(sim)[0] <= 0.25
 
 
 def test_a_long_step_warns_once_with_the_expected_bias_and_the_default_does_not():
@@ -77,9 +81,10 @@ def test_a_long_step_warns_once_with_the_expected_bias_and_the_default_does_not(
     texts = [str(w.message) for w in got if issubclass(w.category, StepSizeWarning)]
     assert len(texts) == 1, texts
     assert texts[0].startswith("dsmc.step = 0.8: the densest region") and "docs/accuracy.md" in texts[0]
-    sim = _sim(0.1, N=5000)
-    with warnings.catch_warnings(record=True) as got:
-        warnings.simplefilter("always")
-        for _ in range(30):
-            sim.step()
-    assert not [w for w in got if issubclass(w.category, StepSizeWarning)]
+    for step in (0.1, 0.5):  # a uniform gas at step 0.5 (78 particles per output cell) reads 0.52-0.56: no warning
+        sim = _sim(step, N=5000)
+        with warnings.catch_warnings(record=True) as got:
+            warnings.simplefilter("always")
+            for _ in range(60):
+                sim.step()
+        assert not [w for w in got if issubclass(w.category, StepSizeWarning)], step

@@ -432,8 +432,11 @@ class SceneDSMC:
         """:meth:`_smoothed` of ``count * w_coll`` and the closure's chi of its phi, in one compiled pass
         (:func:`dsmc.kernels.smoothed_cells`; the same floats): ``(n_bar, phi_bar, chi)``."""
         cs = getattr(self.closure, "kind", None) is ContactClosure.CARNAHAN_STARLING  # other closures: their chi
+        work = getattr(self, "_box_work", None)
+        if work is None:
+            work = self._box_work = [None, None]  # the box passes' buffers, kept between steps
         n_bar, phi_bar, chi_c, phi_top = self._K.smoothed_cells(count, self.w_coll, self.density.n_bar,
-                                                                 self.density.eps, cs, *self._chi_box())
+                                                                 self.density.eps, cs, *self._chi_box(), work=work)
         self._check_phi(phi_top, s1)
         if chi_c is None:
             chi_c = np.ascontiguousarray(self.closure.chi(phi_bar), dtype=float)

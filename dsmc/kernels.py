@@ -998,13 +998,13 @@ def _relaxed_chunks(count, w_coll, n_bar, eps, n_out, nch):
             n_out[c] = nb + eps * (count[c] * w_coll - nb)
 
 
-def smoothed_cells(count, w_coll: float, n_bar, eps: float, cs: bool, shape=None, h=None, periodic=None):
+def smoothed_cells(count, w_coll: float, n_bar, eps: float, cs: bool, shape=None, h=None, periodic=None, work=None):
     """The step's smoothed cell densities: ``n = n_bar + eps (count w_coll - n_bar)`` (the floats of
     :meth:`dsmc.spatial.CellDensity.relaxed` of ``count * w_coll``); then the density chi sees, ``n_chi`` (with
     ``h``: :func:`box_mean` of ``n`` over the box of ``2 h + 1`` cells per axis of the grid ``shape``, wrapped on
     the ``periodic`` axes; else ``n`` itself), its ``phi = pi n_chi / 6`` and with ``cs`` the Carnahan-Starling
-    ``chi(phi)`` (else ``None``: the caller evaluates its closure), in compiled passes.  Returns ``(n, phi, chi,
-    max phi)``; nothing is changed in place."""
+    ``chi(phi)`` (else ``None``: the caller evaluates its closure), in compiled passes.  ``work``: the box's
+    buffers (:func:`box_mean`).  Returns ``(n, phi, chi, max phi)``; nothing is changed in place."""
     nc = count.shape[0]
     n_out = np.empty(nc)
     phi_out = np.empty(nc)
@@ -1013,7 +1013,7 @@ def smoothed_cells(count, w_coll: float, n_bar, eps: float, cs: bool, shape=None
     with _Threads(nc) as threads:
         part = np.empty(max(1, min(int(threads), nc)))
         _relaxed_chunks(count, float(w_coll), n_bar, float(eps), n_out, part.size)
-        n_chi = box_mean(n_out, shape, h, periodic) if boxed else n_out
+        n_chi = box_mean(n_out, shape, h, periodic, work) if boxed else n_out
         _phi_chi_chunks(n_chi, bool(cs), phi_out, chi_out, part)
     return n_out, phi_out, (chi_out if cs else None), float(part.max()) if nc else -math.inf
 
@@ -1035,17 +1035,6 @@ def _phi_chi_chunks(n, cs, phi_out, chi_out, part):
         part[ch] = m
 
 
-@njit(inline="always")
-def _box_src(i, j, n, per):
-    """The cell ``i + j`` along an axis of ``n`` cells (wrapped when ``per``), -1 beyond a truncated end."""
-    q = i + j
-    if q < 0 or q >= n:
-        if not per:
-            return -1
-        q %= n
-    return q
-
-
 @njit(cache=True, nogil=True, parallel=True)
 def _box_x(src, dst, h, per):
     """:func:`_box_yz` along the last (fastest) index."""
@@ -1053,6 +1042,14 @@ def _box_x(src, dst, h, per):
     for r in prange(n2 * n1):
         i2 = r // n1
         i1 = r % n1
+        if not per:  # walls: a symmetric box that shrinks near the ends (few cells: scalar)
+            for i0 in range(n0):
+                hh = min(h, i0, n0 - 1 - i0)
+                acc = 0.0
+                for j in range(-hh, hh + 1):
+                    acc += src[i2, i1, i0 + j]
+                dst[i2, i1, i0] = acc / (2 * hh + 1)
+            continue
         for i0 in range(n0):
             dst[i2, i1, i0] = 0.0
         for j in range(-h, h + 1):
@@ -1060,70 +1057,66 @@ def _box_x(src, dst, h, per):
             hi = max(min(n0, n0 - j), lo)
             for t in range(hi - lo):  # unsigned indices: no negative-index wrap test, so the loop vectorises
                 dst[i2, i1, np.uint64(lo + t)] += src[i2, i1, np.uint64(lo + j + t)]
-            if per:
-                for i0 in range(0, lo):
-                    dst[i2, i1, i0] += src[i2, i1, (i0 + j) % n0]
-                for i0 in range(hi, n0):
-                    dst[i2, i1, i0] += src[i2, i1, (i0 + j) % n0]
-        if per:
-            for i0 in range(n0):
-                dst[i2, i1, i0] /= 2 * h + 1
-        else:
-            for i0 in range(n0):
-                dst[i2, i1, i0] /= min(n0 - 1, i0 + h) - max(0, i0 - h) + 1
+            for i0 in range(0, lo):
+                dst[i2, i1, i0] += src[i2, i1, (i0 + j) % n0]
+            for i0 in range(hi, n0):
+                dst[i2, i1, i0] += src[i2, i1, (i0 + j) % n0]
+        for i0 in range(n0):
+            dst[i2, i1, i0] /= 2 * h + 1
 
 
 @njit(cache=True, nogil=True, parallel=True)
 def _box_yz(src, dst, axis, h, per):
     """``dst`` = the mean of ``src`` over ``2 h + 1`` cells along ``axis`` (1: the middle, 2: the first index of
-    these (n2, n1, n0) arrays), wrapped (``per``) or truncated; the sums in the order of
-    :func:`dsmc.spatial.box_mean` (from 0, the offsets ascending), whole rows at a time."""
+    these (n2, n1, n0) arrays), wrapped (``per``), else symmetric and shrinking near the ends; the sums in the order
+    of :func:`dsmc.spatial.box_mean` (from 0, the offsets ascending), whole rows at a time."""
     n2, n1, n0 = src.shape
     n = n1 if axis == 1 else n2
     for r in prange(n2 * n1):
         i2 = r // n1
         i1 = r % n1
         i = i1 if axis == 1 else i2
+        hh = h if per else min(h, i, n - 1 - i)
         for i0 in range(n0):
             dst[i2, i1, i0] = 0.0
-        k = 0
-        for j in range(-h, h + 1):
-            q = _box_src(i, j, n, per)
-            if q < 0:
-                continue
+        for j in range(-hh, hh + 1):
+            q = (i + j) % n
             if axis == 1:
                 for i0 in range(n0):
                     dst[i2, i1, i0] += src[i2, q, i0]
             else:
                 for i0 in range(n0):
                     dst[i2, i1, i0] += src[q, i1, i0]
-            k += 1
         for i0 in range(n0):
-            dst[i2, i1, i0] /= k
+            dst[i2, i1, i0] /= 2 * hh + 1
 
 
-def box_mean(values, shape, h, periodic) -> np.ndarray:
-    """Compiled :func:`dsmc.spatial.box_mean` (the same floats; parallel over rows)."""
+def box_mean(values, shape, h, periodic, work=None) -> np.ndarray:
+    """Compiled :func:`dsmc.spatial.box_mean` (the same floats; parallel over rows).  ``work``: a list of two
+    arrays of ``values``' size to reuse (filled in when empty; the result is then one of them), e.g. held by the
+    engine between steps: fresh buffers cost page faults comparable to the passes themselves."""
     d = len(shape)
     dims = [int(shape[a]) if a < d else 1 for a in range(3)]
     # flat axis 0 fastest = C order (z, y, x); values are only read: the passes go values -> A -> B -> A
     src = np.ascontiguousarray(values, dtype=float).reshape(dims[2], dims[1], dims[0])
-    bufs = [np.empty_like(src), None]
+    bufs = work if work is not None else [None, None]
     k = 0
     with _Threads(src.size):
         for a in range(d):
             ha = int(h[a])
             if ha <= 0 or dims[a] == 1:
                 continue
-            if bufs[k] is None:
-                bufs[k] = np.empty_like(src)
-            dst = bufs[k]
+            if bufs[k] is None or bufs[k].size != src.size:
+                bufs[k] = np.empty(src.size)
+            dst = bufs[k].reshape(src.shape)
             if a == 0:
                 _box_x(src, dst, ha, bool(periodic[a]))
             else:
                 _box_yz(src, dst, a, ha, bool(periodic[a]))
             src, k = dst, 1 - k
-    return src.reshape(-1).copy() if src.base is values or src is values else src.reshape(-1)
+    if src.base is values or src is values:
+        return src.reshape(-1).copy()
+    return src.reshape(-1)
 
 
 class StreamPlan:

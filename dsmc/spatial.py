@@ -150,24 +150,25 @@ def box_halfwidths(width: float, dx) -> tuple[int, ...]:
 
 def box_mean(values: np.ndarray, shape, h, periodic) -> np.ndarray:
     """The mean of ``values`` (flat, axis 0 fastest) over the box of ``2 h[a] + 1`` cells about each cell, axis by
-    axis (separable): wrapped on a periodic axis, truncated at the ends of the others (the mean of the cells
-    inside).  The reference of :func:`dsmc.kernels.box_mean` (the same floats: the same sums in the same order)."""
+    axis (separable): wrapped on a periodic axis; on the others (walls) the box stays symmetric and shrinks near
+    the ends, ``min(h, i, n - 1 - i)`` cells a side at cell ``i`` (a one-sided box would bias chi at first order in
+    the density gradient there).  The reference of :func:`dsmc.kernels.box_mean` (the same floats: the same sums
+    in the same order)."""
     arr = np.asarray(values, dtype=float).reshape(tuple(shape), order="F")
     for a, (ha, per) in enumerate(zip(h, periodic)):
         n = arr.shape[a]
         if ha <= 0 or n == 1:
             continue
         acc = np.zeros_like(arr)
-        cnt = np.zeros(n)
         idx = np.arange(n)
+        reach = np.full(n, ha) if per else np.minimum(ha, np.minimum(idx, n - 1 - idx))
         for j in range(-ha, ha + 1):
-            src = (idx + j) % n if per else idx + j
-            ok = np.ones(n, dtype=bool) if per else (src >= 0) & (src < n)
-            take = np.take(arr, np.where(ok, src, 0), axis=a)
+            src = (idx + j) % n if per else np.clip(idx + j, 0, n - 1)
+            ok = np.abs(j) <= reach
+            take = np.take(arr, src, axis=a)
             mask = ok.reshape([-1 if b == a else 1 for b in range(arr.ndim)])
             acc = acc + np.where(mask, take, 0.0)
-            cnt += ok
-        arr = acc / cnt.reshape([-1 if b == a else 1 for b in range(arr.ndim)])
+        arr = acc / (2 * reach + 1).astype(float).reshape([-1 if b == a else 1 for b in range(arr.ndim)])
     return np.ascontiguousarray(arr.reshape(-1, order="F"))
 
 

@@ -18,14 +18,16 @@ CASES = [((640, 64), (2, 2), (True, True)), ((17,), (3,), (False,)), ((9, 7, 5),
 
 
 def _direct(values, shape, h, periodic):
-    """The box mean by explicit loops over each cell's box (the separable passes' product box)."""
+    """The box mean by explicit loops over each cell's box (the separable passes' product box; on a non-periodic
+    axis symmetric, ``min(h, i, n - 1 - i)`` cells a side)."""
     arr = values.reshape(shape, order="F")
     out = np.empty_like(arr)
     for idx in itertools.product(*[range(n) for n in shape]):
         axes = []
         for a, (i, n) in enumerate(zip(idx, shape)):
-            js = [i + j for j in range(-h[a], h[a] + 1)]
-            axes.append([j % n for j in js] if periodic[a] else [j for j in js if 0 <= j < n])
+            r = h[a] if periodic[a] else min(h[a], i, n - 1 - i)
+            js = [i + j for j in range(-r, r + 1)]
+            axes.append([j % n for j in js] if periodic[a] else js)
         out[idx] = np.mean([arr[c] for c in itertools.product(*axes)])
     return out.reshape(-1, order="F")
 
@@ -33,7 +35,8 @@ def _direct(values, shape, h, periodic):
 @pytest.mark.parametrize("shape,h,periodic", CASES)
 def test_box_mean_reference_and_compiled(shape, h, periodic):
     """numpy reference and compiled version bit for bit; both against explicit loops (to 1e-13: another
-    summation order); a constant stays constant; the input is not changed."""
+    summation order); a constant stays constant, and a linear ramp along a wall axis too; the input is not
+    changed."""
     from dsmc import kernels as K
     from dsmc.spatial import box_mean
 
@@ -54,6 +57,10 @@ def test_box_mean_reference_and_compiled(shape, h, periodic):
     if np.prod(shape) <= 600:
         np.testing.assert_allclose(ref, _direct(v, shape, h, periodic), rtol=1e-13)
     np.testing.assert_allclose(box_mean(np.full_like(v, 0.3), shape, h, periodic), 0.3, rtol=1e-15)
+    if not all(periodic):  # a linear profile along a wall axis is kept exactly: symmetric boxes, no first-order bias
+        a = periodic.index(False)
+        ramp = np.indices(shape)[a].reshape(-1, order="F").astype(float)
+        np.testing.assert_allclose(box_mean(ramp, shape, h, periodic), ramp, rtol=1e-13, atol=1e-13)
 
 
 def test_box_halfwidths():

@@ -159,6 +159,7 @@ def dilute_stages(N: int, step: float, budget_s: float) -> dict:
         v, vo = vo, v
         return K.ntc_cells_stage(K.seed_state(rng), v, start, count, chi, sim.w_coll, sim.last_dt, 1.0)[1]
 
+    two_stage()  # compiles the two reference kernels (the engine never calls them), outside the timing
     cpu = {"fused": 0.0, "two_stage": 0.0}
     coll = {"fused": 0, "two_stage": 0}
     steps = 0

@@ -400,17 +400,24 @@ class SceneDSMC:
         self.last_dt = dt
         return st
 
+    @property
+    def periodic_axes(self) -> tuple[bool, ...]:
+        """Per axis of the box: periodic (True) or walled."""
+        walls = getattr(self, "walls", None)
+        d = self.out_grid.dimension
+        return tuple(not w for w in walls.walled) if walls is not None else (True,) * d
+
     def _chi_box(self):
         """``(shape, h, periodic)`` of the box of collision cells whose mean smoothed density chi sees
-        (``dsmc.chi_width``: :func:`dsmc.spatial.box_halfwidths`; truncated at walls); ``h = None``: the cell alone."""
+        (``dsmc.chi_width``: :func:`dsmc.spatial.box_halfwidths`; symmetric and shrinking at walls); ``h = None``: the
+        cell alone."""
         g = self.coll_grid
         if not g.dimension or getattr(self.closure, "kind", None) is ContactClosure.BOLTZMANN:  # chi = 1 anyway
             return None, None, None
         h = box_halfwidths(self.cfg.chi_width, g.dx)
         if not any(h):
             return None, None, None
-        walled = self.walls.walled if getattr(self, "walls", None) is not None else (False,) * g.dimension
-        return tuple(int(n) for n in g.shape), h, tuple(not w for w in walled)
+        return tuple(int(n) for n in g.shape), h, self.periodic_axes
 
     def _smoothed(self, n_cell: np.ndarray, s1: float) -> tuple[np.ndarray, np.ndarray]:
         """The relaxed cell densities ``n_bar`` for the step to ``s1`` (not yet committed) and the ``phi`` chi sees
@@ -432,11 +439,9 @@ class SceneDSMC:
         """:meth:`_smoothed` of ``count * w_coll`` and the closure's chi of its phi, in one compiled pass
         (:func:`dsmc.kernels.smoothed_cells`; the same floats): ``(n_bar, phi_bar, chi)``."""
         cs = getattr(self.closure, "kind", None) is ContactClosure.CARNAHAN_STARLING  # other closures: their chi
-        work = getattr(self, "_box_work", None)
-        if work is None:
-            work = self._box_work = [None, None]  # the box passes' buffers, kept between steps
         n_bar, phi_bar, chi_c, phi_top = self._K.smoothed_cells(count, self.w_coll, self.density.n_bar,
-                                                                 self.density.eps, cs, *self._chi_box(), work=work)
+                                                                 self.density.eps, cs, *self._chi_box(),
+                                                                 work=self._box_work)
         self._check_phi(phi_top, s1)
         if chi_c is None:
             chi_c = np.ascontiguousarray(self.closure.chi(phi_bar), dtype=float)
@@ -459,6 +464,7 @@ class SceneDSMC:
             self._lengths = np.array(g.lengths, dtype=float)
             self._set_grid(self.subcells)  # _shape, _inv_dx
         self._coll_rows = np.zeros((9, self.out_grid.ncells))
+        self._box_work = [None, None]  # the chi box passes' buffers, kept between steps (_smoothed_chi)
 
     def _step_compiled(self, s1: float, t1: float, dt: float) -> RoundStats:
         K, g, N = self._K, self.coll_grid, self.N

@@ -895,6 +895,12 @@ def _scatter_chunk(x, v, dt, lengths, inv_dx, shape, p0, p1, pk, x_out, v_out):
     return ok
 
 
+@njit(inline="always")
+def _cell_blocks(nc):
+    """Blocks of cells the O(cells) passes of a sort are cut into for the threads (one below 65536 cells)."""
+    return 64 if nc >= 64 * 1024 else 1
+
+
 @njit(cache=True, nogil=True, parallel=True)
 def _planned_sort(x, v, dt, lengths, inv_dx, shape, bounds, hist, count, start, x_out, v_out):
     """Starts from ``count`` (the column sums of the per-chunk counts ``hist``), then the scatter; True when
@@ -908,7 +914,7 @@ def _planned_sort(x, v, dt, lengths, inv_dx, shape, bounds, hist, count, start, 
         return False
     # the chunk offsets and the final check are O(cells x chunks), over blocks of cells (three parallel regions)
     pos = np.empty((nch, nc), dtype=np.int64)
-    nblk = 64 if nc >= 64 * 1024 else 1
+    nblk = _cell_blocks(nc)
     for b in prange(nblk):
         for c in range(b * nc // nblk, (b + 1) * nc // nblk):
             s = start[c]
@@ -1164,7 +1170,7 @@ def stream_counts(plan, x, v, dt, lengths, inv_dx, shape) -> np.ndarray:
 def _hist_total(hist, out):
     """``out = hist.sum(axis=0)`` over blocks of cells."""
     nch, nc = hist.shape
-    nblk = 64 if nc >= 64 * 1024 else 1
+    nblk = _cell_blocks(nc)
     for b in prange(nblk):
         for c in range(b * nc // nblk, (b + 1) * nc // nblk):
             s = 0
@@ -1390,6 +1396,17 @@ def _q_of(a, s):
     return 0.5 * (a + abs(s))
 
 
+@njit(inline="always")
+def _flush_run(pm, o, r0, r1, r2, r3, r4, r5):
+    """Raise the output cell ``o``'s maxima (rows 0-5 of ``pm``) to a run's register maxima."""
+    pm[0, o] = max(pm[0, o], r0)
+    pm[1, o] = max(pm[1, o], r1)
+    pm[2, o] = max(pm[2, o], r2)
+    pm[3, o] = max(pm[3, o], r3)
+    pm[4, o] = max(pm[4, o], r4)
+    pm[5, o] = max(pm[5, o], r5)
+
+
 @njit(cache=True, nogil=True, parallel=True)
 def _enskog_cell_sums(v, start, count, chi_cell, parent, sp, P, Q, part):
     """Per particle its speed ``sp``; per collision cell the speed sum ``P`` and ``Q[c, k]`` (see the block comment;
@@ -1409,28 +1426,13 @@ def _enskog_cell_sums(v, start, count, chi_cell, parent, sp, P, Q, part):
         c0 = ch * nc // nch
         c1 = (ch + 1) * nc // nch
         o_run = parent[c0] if c1 > c0 else 0
-        r0 = 0.0
-        r1 = 0.0
-        r2 = 0.0
-        r3 = 0.0
-        r4 = 0.0
-        r5 = 0.0
+        r0 = r1 = r2 = r3 = r4 = r5 = 0.0
         for c in range(c0, c1):
             o = parent[c]
             if o != o_run:  # flush the run of the previous output cell
-                pm[0, o_run] = max(pm[0, o_run], r0)
-                pm[1, o_run] = max(pm[1, o_run], r1)
-                pm[2, o_run] = max(pm[2, o_run], r2)
-                pm[3, o_run] = max(pm[3, o_run], r3)
-                pm[4, o_run] = max(pm[4, o_run], r4)
-                pm[5, o_run] = max(pm[5, o_run], r5)
+                _flush_run(pm, o_run, r0, r1, r2, r3, r4, r5)
                 o_run = o
-                r0 = 0.0
-                r1 = 0.0
-                r2 = 0.0
-                r3 = 0.0
-                r4 = 0.0
-                r5 = 0.0
+                r0 = r1 = r2 = r3 = r4 = r5 = 0.0
             s = start[c]
             n = count[c]
             Ps = 0.0
@@ -1470,12 +1472,7 @@ def _enskog_cell_sums(v, start, count, chi_cell, parent, sp, P, Q, part):
             r3 = max(r3, float(n))
             r5 = max(r5, vm)
         if c1 > c0:
-            pm[0, o_run] = max(pm[0, o_run], r0)
-            pm[1, o_run] = max(pm[1, o_run], r1)
-            pm[2, o_run] = max(pm[2, o_run], r2)
-            pm[3, o_run] = max(pm[3, o_run], r3)
-            pm[4, o_run] = max(pm[4, o_run], r4)
-            pm[5, o_run] = max(pm[5, o_run], r5)
+            _flush_run(pm, o_run, r0, r1, r2, r3, r4, r5)
 
 
 @njit(cache=True, nogil=True)

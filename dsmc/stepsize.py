@@ -84,8 +84,7 @@ def local_step(sim) -> tuple[float, float, float]:
 
     g = sim.out_grid
     shape = tuple(int(n) for n in g.shape)
-    walls = getattr(sim, "walls", None)
-    periodic = tuple(not w for w in walls.walled) if walls is not None else (True,) * g.dimension
+    periodic = sim.periodic_axes
     h = block_halfwidth(sim)
     hs = tuple(min(h, (n - 1) // 2) for n in shape)
     n_out = sim.out_density()

@@ -691,6 +691,7 @@ class SceneDSMC:
                 "sampler_k": self.sampler.k, "sampler_expected": self.sampler.expected,
                 "log_scale": self.log_scale, "expected_collisions": self.expected_collisions,
                 "subcells": self.subcells, "tracked": self._tracked,
+                "warned": {"cell_cap": self._cap_warned, "step": self._step_warned},
                 **({"walls": self.walls.state()} if self.walls is not None else {})}
 
     def _state_from(self, arrays: dict, meta: dict):
@@ -723,6 +724,9 @@ class SceneDSMC:
         self.expected_collisions = float(meta.get("expected_collisions", 0.0))
         tr = meta.get("tracked")  # the tracked 0D temperature (older checkpoints: [T, max |v|^2], the bound unused)
         self._tracked = None if tr is None else float(tr[0] if isinstance(tr, (list, tuple)) else tr)
+        warned = meta.get("warned", {})  # once-per-replica warnings already given (a resumed run does not repeat them)
+        self._cap_warned = bool(warned.get("cell_cap", False))
+        self._step_warned = bool(warned.get("step", False))
         if self.walls is not None:
             self.walls.restore(meta.get("walls"))
         x = np.array(arrays["x"], dtype=float, order="C") if d else None

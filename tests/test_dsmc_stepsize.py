@@ -88,3 +88,32 @@ def test_a_long_step_warns_once_with_the_expected_bias_and_the_default_does_not(
             for _ in range(60):
                 sim.step()
         assert not [w for w in got if issubclass(w.category, StepSizeWarning)], step
+
+
+def test_a_resumed_replica_does_not_repeat_the_step_warning():
+    """The once-per-replica warnings are part of the checkpoint: a replica resumed after it warned stays silent,
+    and one resumed before it warned still warns (the flag is restored, not forced)."""
+    import json
+
+    from dsmc.engine import SceneDSMC
+    from dsmc.stepsize import StepSizeWarning
+
+    def resumed(sim):
+        meta = json.loads(json.dumps({**sim.state_meta(), "scaled_time": sim.s, "time": sim.time}))  # as written
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            return SceneDSMC(sim.scene, 0, state=(sim.state_arrays(), meta))
+
+    def step_warnings(sim, steps):
+        with warnings.catch_warnings(record=True) as got:
+            warnings.simplefilter("always")
+            for _ in range(steps):
+                sim.step()
+        return [w for w in got if issubclass(w.category, StepSizeWarning)]
+
+    sim = _sim(0.8, N=5000)
+    fresh = resumed(sim)  # resumed before any step: it has not warned yet
+    assert len(step_warnings(sim, 30)) == 1
+    assert sim.state_meta()["warned"]["step"] is True
+    assert not step_warnings(resumed(sim), 30)
+    assert len(step_warnings(fresh, 30)) == 1

@@ -22,8 +22,8 @@ the peculiar motion, ``(3/2) N dT/dt = -a V (Pk_xy + Pc_xy) - (energy lost)``, h
 collision (the shift's work is ``-a sigma s_x s_y dp`` each), so the measured total ``P_xy``
 balances the measured dissipation in the steady state.
 
-Reduced output (the T-independent USF state): ``a* = a / nu(n, T)`` with the kinetic model's
-``nu`` (:func:`granhydro.closures.nu`, c = 1.016), ``P*_ij = P_ij / (n T)``, ``eta* = -P*_xy / a*``
+Reduced output (the T-independent USF state): ``a* = a / nu(n, T)`` with the ``nu`` of the scene's
+transport set (:func:`granhydro.closures.nu`; the kinetic model's, c = 1.016, by default), ``P*_ij = P_ij / (n T)``, ``eta* = -P*_xy / a*``
 (viscosity in units of ``n T / nu``), ``N1* = P*_xx - P*_yy``, ``N2* = P*_yy - P*_zz``, and the
 cooling rate ``zeta* = zeta / nu`` from the energy lost.  Code units ``m = sigma = k_B = 1``.
 
@@ -192,11 +192,15 @@ class USFConfig:
     thermostat: bool = False
     seed: int = 0
     record_every: int = 1
+    transport: str = "kinetic_model"
 
     def __post_init__(self):
+        from granhydro.transport import get_transport
+
         check_alpha(self.alpha)
         cl = get_closure(self.closure)
         cl.check_phi(self.phi)
+        get_transport(self.transport)  # a clear error for an unknown set
         checks = [("shear_rate", self.shear_rate, 0.0, 10.0), ("step", self.step, 1e-6, 1.0),
                   ("T0", self.T0, 1e-100, 1e100), ("s_end", self.s_end, 1e-9, 1e9)]
         for name, v, lo, hi in checks:
@@ -223,7 +227,9 @@ class USFConfig:
 
     @property
     def nu0(self) -> float:
-        return float(nu_model(self.n, self.T0, self.closure))
+        """``nu(n, T0)`` of the transport set: the clock ``s`` and the unit of ``a*``, ``zeta*`` (the same as the
+        hydro's, so one scene is one shear rate ``a`` at both levels)."""
+        return float(nu_model(self.n, self.T0, self.closure, self.transport))
 
     @property
     def shear_rate_physical(self) -> float:
@@ -233,8 +239,9 @@ class USFConfig:
         return {"alpha": self.alpha, "phi": self.phi, "closure": self.closure, "chi": self.chi, "n": self.n,
                 "shear_rate_star0": self.shear_rate, "shear_rate": self.shear_rate_physical, "T0": self.T0,
                 "particles": self.particles, "step": self.step, "s_end": self.s_end, "thermostat": self.thermostat,
-                "seed": self.seed, "scheme": "enskog" if self.enskog else "boltzmann",
-                "units": "m = sigma = k_B = 1; s = nu(n, T0) t; a* = a / nu(n, T); P* = P / (n T)"}
+                "seed": self.seed, "scheme": "enskog" if self.enskog else "boltzmann", "transport": self.transport,
+                "units": f"m = sigma = k_B = 1; s = nu(n, T0) t; a* = a / nu(n, T); P* = P / (n T); nu of the "
+                         f"{self.transport} transport set"}
 
 
 class USFRun:

@@ -157,3 +157,27 @@ def test_dense_elastic_viscosity_is_enskog_phi02():
     F = non_newtonian_factor(0.1)
     expect = enskog_eta_star(0.2) * F
     assert abs(e["mean"] - expect) <= 4 * e["stderr"] + abs(1 - F) + 0.02 * expect, (e, expect)
+
+
+def test_the_dsmc_takes_the_scenes_transport_set_for_its_clock():
+    """One scene, one shear rate: ``dsmc usf`` reduces with the nu of ``material.transport``, as the hydro run does
+    (``USFSimulation.nu0``), so a = a* nu(n, T0) is the same at both levels (Enskog's nu is c = 1.016 times the
+    kinetic model's here), and the output records the set."""
+    from dsmc.commands.usf import config_from_scene
+    from granhydro.closures import nu
+    from granhydro.driven.usf_hydro import USFSimulation
+    from granhydro.scene import load_scene
+
+    dense = str(Path(CASE).with_name("usf_dense.toml"))
+    rates = {}
+    for ts in ("kinetic_model", "enskog"):
+        scene = load_scene(dense, [f'material.transport="{ts}"'])
+        cfg = config_from_scene(scene)
+        hydro = USFSimulation(scene)
+        assert cfg.transport == ts and cfg.as_meta()["transport"] == ts and ts in cfg.as_meta()["units"]
+        assert cfg.shear_rate_physical == pytest.approx(hydro.shear_rate, rel=1e-12)
+        assert cfg.nu0 == pytest.approx(float(nu(cfg.n, cfg.T0, cfg.closure, ts)), rel=1e-14)
+        rates[ts] = cfg.shear_rate_physical
+    assert rates["enskog"] / rates["kinetic_model"] == pytest.approx(C, rel=1e-9)
+    with pytest.raises(ValueError, match="transport"):
+        USFConfig(transport="bogus")

@@ -53,7 +53,8 @@ def test_usf_compare_dilute(tmp_path):
     assert len(tr) > 100
 
 
-@pytest.mark.parametrize("extra,word", [(["--kinetic"], "--kinetic"), (["drive.thermostat=true"], "drive.thermostat")])
+@pytest.mark.parametrize("extra,word", [(["--kinetic"], "--kinetic"), (["drive.thermostat=true"], "drive.thermostat"),
+                                        (["material.transport=\"enskog\""], "material.transport")])
 def test_usf_compare_bad_input(tmp_path, extra, word):
     out = tmp_path / "bad"
     r = subprocess.run(EXE + [DENSE, "--out", str(out), "--no-progress"] + extra, capture_output=True, text=True)

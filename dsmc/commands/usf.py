@@ -46,7 +46,7 @@ def config_from_scene(scene):
         raise SceneError(f"stop.scaled_time = {scene.stop.scaled_time!r} must be finite for dsmc usf (run length in s)")
     return USFConfig(alpha=m.alpha, phi=m.phi, closure=m.closure, shear_rate=drive.shear_rate, T0=m.T0,
                      particles=d.particles, step=min(d.step, 1.0), s_end=scene.stop.scaled_time,
-                     thermostat=drive.thermostat, seed=d.seed)
+                     thermostat=drive.thermostat, seed=d.seed, transport=m.transport)
 
 
 def run(args: argparse.Namespace) -> int:

@@ -115,6 +115,10 @@ def run_usf_compare(scene, args) -> int:
                          "valid: drive.thermostat = false")
     if m.alpha >= 1.0:
         raise UsageError(f"material.alpha = {m.alpha}: the elastic gas has no steady USF; valid: alpha < 1")
+    if m.transport != "kinetic_model":
+        raise UsageError(f"material.transport = {m.transport!r}: the compare's theory columns (the kinetic model, Grad) "
+                         "reduce a*, P* and zeta* with the kinetic model's nu; valid: material.transport = "
+                         "'kinetic_model' (granhydro run and dsmc usf take either set)")
     s_end = cfg.s_end
     s_start = s_end / 5.0
     progress = not args.no_progress and scene.output.progress
@@ -169,7 +173,8 @@ def run_usf_compare(scene, args) -> int:
         table[lv] = [cols[lv][q] for q in QUANTITIES]
     table["dsmc_stderr"] = [D[q][1] for q in QUANTITIES]
     table["navier_stokes_theory"] = [_steady_row(ns_th, (drive.shear_rate / ns_th.a_star) ** 2)[q] for q in QUANTITIES]
-    meta = run_metadata(m.alpha, m.phi, m.closure_obj, T0=m.T0, hcs_cooling=False, scene="uniform_shear",
+    meta = run_metadata(m.alpha, m.phi, m.closure_obj, T0=m.T0, transport=m.transport_obj, hcs_cooling=False,
+                        scene="uniform_shear",
                         shear_rate_star0=drive.shear_rate,
                         replicas=replicas, particles=cfg.particles, scheme="enskog" if cfg.enskog else "boltzmann",
                         s_end=s_end, steady_average="s >= " + f"{s_start:g}",

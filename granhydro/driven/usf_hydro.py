@@ -139,9 +139,10 @@ class USFSimulation(FixedClock, Simulation):
         buf = io.StringIO()
         buf.write(f"# uniform shear flow, alpha = {m.alpha}, phi = {m.phi}, closure = {self.closure.name}, "
                   f"shear rate a = {self.shear_rate:.8g} (a* = {self.drive.shear_rate} at T0 = {self.T_ref}), "
-                  f"thermostat = {self.drive.thermostat}\n")
+                  f"thermostat = {self.drive.thermostat}, transport = {m.transport}, nu0 = nu(n, T0) = {self.nu0:.8g}\n")
         buf.write("# units: m = sigma = k_B = 1; T in code units; P* = P / (n T); a* = a / nu(n, T) "
-                  "(kinetic model nu, c = 1.016); eta* = -P*_xy / a*; N1* = P*_xx - P*_yy, N2* = P*_yy - P*_zz\n")
+                  f"(nu of the {m.transport} transport set); eta* = -P*_xy / a*; N1* = P*_xx - P*_yy, "
+                  "N2* = P*_yy - P*_zz\n")
         w = csv.DictWriter(buf, fieldnames=list(rows[0]))
         w.writeheader()
         for r in rows:

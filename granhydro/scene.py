@@ -374,6 +374,11 @@ class Scene:
         if self.initial.kind in (InitialKind.SHEAR, InitialKind.LONGITUDINAL):
             if AXES.index(self.initial.direction) >= d:
                 raise SceneError(f"initial.direction = {self.initial.direction!r} is not a resolved axis of a {d}D domain")
+            n_axis = self.domain.shape()[AXES.index(self.initial.direction)]
+            if not 2 * self.initial.mode < n_axis:  # at or above the grid's Nyquist index the mode aliases
+                raise SceneError(
+                    f"initial.mode = {self.initial.mode} along {self.initial.direction} needs more than twice as many cells "
+                    f"(domain.cells = {n_axis} there); valid range 1 <= mode <= {max((n_axis - 1) // 2, 0)}, or more cells")
         if d:
             dx = min(L / N for L, N in zip(self.box_sigma(), self.domain.shape()))
             if not (MIN_CELL_SIGMA <= dx and math.isfinite(dx)):

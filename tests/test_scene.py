@@ -82,3 +82,11 @@ def test_mode_direction_must_be_resolved():
         load_scene("heat_mode_1d.toml", ["initial.direction=y"])
     with pytest.raises(SceneError, match="must differ"):
         load_scene("shear_mode_1d.toml", ["initial.component=x"])
+
+
+def test_a_mode_the_grid_cannot_hold_is_refused():
+    """A mode at or above the grid's Nyquist index would alias onto a lower one (its linear-theory rate then
+    belongs to a k the grid does not carry): refused with the valid range; the largest valid one loads."""
+    with pytest.raises(SceneError, match=r"initial.mode = 8 along x .*domain.cells = 16 there\); valid range 1 <= mode <= 7"):
+        load_scene("shear_mode_1d.toml", ["domain.cells=16", "initial.mode=8"])
+    assert load_scene("shear_mode_1d.toml", ["domain.cells=16", "initial.mode=7"]).initial.mode == 7

@@ -2,8 +2,8 @@
 
 A scene file has the sections below.  ``material``, ``domain``, ``initial``, ``stop`` and
 ``output`` are generic (the FiPy hydrodynamics and the DSMC read the same ones); ``numerics``
-belongs to the hydrodynamic solver only, and a ``[dsmc]`` section is reserved for the DSMC
-(:data:`EXTENSION_SECTIONS`: kept as a plain table here, validated by its owner).
+belongs to the hydrodynamic solver only, and a ``[dsmc]`` section is the DSMC's
+(:data:`EXTENSION_SECTIONS`: kept as a plain table, validated at load against :class:`DSMCSettings`).
 
 Every key documents its unit.  Unknown keys, wrong types and out-of-range values raise
 :class:`SceneError` (a :class:`ValueError`) naming the key, its value and the valid range,
@@ -62,7 +62,7 @@ __all__ = [
 
 #: The packaged scene ``granhydro run`` runs without a case file.
 DEFAULT_CASE = "default_cluster_2d.toml"
-#: Sections other tools own; kept as raw tables, not validated here.
+#: Sections other tools own; kept as raw tables (``[dsmc]`` is validated at load, the others by their owners).
 EXTENSION_SECTIONS = ("dsmc", "drive", "walls", "model", "kinetic")
 AXES = ("x", "y", "z")
 
@@ -295,7 +295,7 @@ class Output:
     dir: str = field(default="granhydro-run", metadata=_meta("path", doc="output directory (relative to the working directory)"))
     diagnostics_every: int = field(default=10, metadata=_meta("steps", 1, None, doc="diagnostics CSV row every N steps"))
     snapshot_interval: float = field(default=0.0, metadata=_meta("1/nu_H (s)", 0.0, None, doc="VTK snapshot every this scaled time (0: first and last only)"))
-    checkpoint_every: int = field(default=0, metadata=_meta("steps", 0, None, doc="checkpoint every N steps (0: only at the end or on error)"))
+    checkpoint_every: int = field(default=0, metadata=_meta("steps", 0, None, doc="checkpoint every N steps (0: none by step count; output.checkpoint_wall and every stop still write one)"))
     vtk: bool = field(default=True, metadata=_meta("-", doc="write VTK snapshots"))
     progress: bool = field(default=True, metadata=_meta("-", doc="tqdm progress bar"))
     checkpoint_wall: float = field(default=600.0, metadata=_meta("s (wall clock)", 0.0, 1e7, doc="also checkpoint every this many wall-clock seconds (0: off)"))

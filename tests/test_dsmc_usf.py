@@ -181,3 +181,16 @@ def test_the_dsmc_takes_the_scenes_transport_set_for_its_clock():
     assert rates["enskog"] / rates["kinetic_model"] == pytest.approx(C, rel=1e-9)
     with pytest.raises(ValueError, match="transport"):
         USFConfig(transport="bogus")
+
+
+def test_dsmc_keys_the_usf_engine_does_not_read_are_refused():
+    from dsmc.commands.usf import config_from_scene
+    from granhydro.scene import SceneError, load_scene
+
+    with pytest.raises(SceneError, match=r"dsmc.kernel is set, .* \(nor dsmc.subcells\); valid \[dsmc\] keys of a "
+                                         r"\[drive\] scene: particles, step, seed, replicas"):
+        config_from_scene(load_scene(CASE, ['dsmc.kernel="numpy"', "dsmc.subcells=2"]))
+    assert config_from_scene(load_scene(CASE, ["dsmc.replicas=3", "dsmc.particles=2000"])).particles == 2000
+    r = subprocess.run([sys.executable, "-m", "dsmc.cli", "usf", CASE, "dsmc.window=2", "--out", "/nonexistent/x"],
+                       capture_output=True, text=True)
+    assert r.returncode != 0 and "dsmc.window is set" in r.stderr and "Traceback" not in r.stderr, r.stderr

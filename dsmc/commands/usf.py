@@ -32,7 +32,13 @@ def add_parser(sub) -> None:
     p.set_defaults(func=run)
 
 
+#: the [dsmc] keys the uniform-shear DSMC reads (``replicas``: by ``granhydro compare``)
+USF_DSMC_KEYS = ("particles", "step", "seed", "replicas")
+
+
 def config_from_scene(scene):
+    """The :class:`dsmc.usf.USFConfig` of a uniform-shear scene; a ``[dsmc]`` key the homogeneous USF engine does
+    not read (cells, kernel, scheme, windows...) is refused, naming it, rather than ignored."""
     from granhydro.scene import SceneError, drive_settings
 
     from ..usf import USFConfig
@@ -40,6 +46,11 @@ def config_from_scene(scene):
     drive = drive_settings(scene)
     if drive is None:
         raise SceneError("the case has no [drive] section: dsmc usf runs drive.kind = 'uniform_shear' scenes")
+    unused = sorted(set(scene.extensions.get("dsmc", {})) - set(USF_DSMC_KEYS))
+    if unused:
+        raise SceneError(f"dsmc.{unused[0]} is set, but the uniform-shear DSMC (homogeneous, Lees-Edwards) does not use it"
+                         f"{' (nor ' + ', '.join('dsmc.' + k for k in unused[1:]) + ')' if unused[1:] else ''}; valid "
+                         f"[dsmc] keys of a [drive] scene: {', '.join(USF_DSMC_KEYS)}")
     m = scene.material
     d = scene.dsmc
     if not (scene.stop.scaled_time < float("inf")):

@@ -10,7 +10,7 @@ main checkout, whose stability.py writes the matrix by hand), the time of
 each the median of repeats, run alternately in subprocesses in the same run; ratios are the figures
 to read (the machine is shared: absolute times are loaded).
 
-    .venv/bin/python benchmarks/bench_stability.py --baseline /work/main
+    .venv/bin/python benchmarks/bench_stability.py --baseline ../granhydro-main   # a clone of main beside this one
 """
 from __future__ import annotations
 
@@ -50,7 +50,7 @@ def probe(tree: str) -> dict:
 
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--baseline", default=None, help="a granhydro tree to compare with (e.g. /work/main)")
+    ap.add_argument("--baseline", default=None, help="a granhydro tree to compare with (e.g. ../granhydro-main, a clone of main)")
     ap.add_argument("--rounds", type=int, default=3)
     args = ap.parse_args()
     here = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))

@@ -142,8 +142,8 @@ class Material:
         try:
             cl = get_closure(self.closure, None if math.isnan(self.phi_max) else self.phi_max)
             cl.check_phi(self.phi, "material.phi")
-        except ValueError as exc:
-            raise SceneError(f"material: {exc}") from None
+        except ValueError as exc:  # the closure names its own field: here it is the scene's key
+            raise SceneError(f"material: {exc}".replace("material: closure.phi_max", "material.phi_max")) from None
         object.__setattr__(self, "phi_max", float(cl.phi_max))  # resolved: nan -> the closure's default
         try:
             ts = get_transport(self.transport)

@@ -2,7 +2,7 @@
 
 Statistical tests use fixed seeds; tolerances are in units of the measured standard error
 (4 sigma) and every test also checks that its error is small enough for the comparison to mean
-something.  Larger runs: tests marked ``validate`` and benchmarks/dsmc_scenes_validation.py.
+something.  Larger runs: tests marked ``validate`` and benchmarks/dsmc_scenes_validation.sh.
 """
 from __future__ import annotations
 

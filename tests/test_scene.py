@@ -38,6 +38,7 @@ def test_defaults_and_lengths():
         ("material.alpha=1.5", r"material.alpha = 1.5 is outside the valid range 0.0 < value <= 1.0"),
         ("material.phi=0.7", r"material.phi = 0.7 is outside"),
         ("material.closure=\"foo\"", r"closure = 'foo' is not a known closure"),
+        ("material.phi_max=0.9", r"^material.phi_max = 0.9 is outside the valid range \(0, 0.55\] for the carnahan_starling"),
         ("numerics.cfl=-1", r"numerics.cfl = -1.0 is outside the valid range"),
         ("numerics.time_scheme=rk9", r"numerics.time_scheme = 'rk9' is not valid; valid values: ssprk3, ssprk2, euler"),
         ("numerics.bogus=1", r"numerics.bogus is not a known key; valid keys of \[numerics\]"),

@@ -143,7 +143,7 @@ def reobserve(folder: Path, coarse: int):
     """The observables of a finished compare folder measured again from its stored fields (the DSMC replicas'
     ``dsmc/replica_NNN/windows/*.npz`` and the hydro twins' ``hydro/replica_NNN/fields_*.vtr``) with the current
     :func:`observe`: ``(scene, hydro rows, dsmc rows)``, what :func:`granhydro.compare_cluster.compare.analyse`
-    takes.  For a folder written before ``H1x`` existed (benchmarks/heat_mode_response.py)."""
+    takes.  For a folder written before ``H1x`` existed (benchmarks/heat_mode_excess.py, part B)."""
     from dsmc.replica_loop import WINDOWS_DIR, _load_windows
 
     from ..analysis.clusters import _read_vtr

@@ -28,8 +28,8 @@ from .stats import maxwell_tail
 __all__ = ["Init", "HCSConfig", "Sample", "HCSSampling", "HCSRun", "DEFAULT_STEP", "TAIL_C", "SPEED_BINS",
            "CODE", "SAMPLE_COLUMNS"]
 
-#: Default time step in nominal collisions per particle per step (see docs/dsmc.md:
-#: the scheme has no step bias; this is the fastest setting measured).
+#: Default time step in nominal collisions per particle per step: no step bias resolved in the homogeneous
+#: gas at +-0.2 %, where step 0.5-1 is about 2x cheaper (docs/accuracy.md, "DSMC time step").
 DEFAULT_STEP = 0.1
 #: Tail threshold in units of v0 = sqrt(2T): the paper's "v >= 3 v0".
 TAIL_C = 3.0

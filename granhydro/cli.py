@@ -8,6 +8,7 @@ from .cliutil import dispatch
 #: Sub-command modules, in the order ``--help`` lists them.
 COMMANDS = [
     "granhydro.commands.critical",
+    "granhydro.commands.keys",
     "granhydro.commands.advise",
     "granhydro.commands.dispersion",
     "granhydro.commands.run",

@@ -50,6 +50,8 @@ __all__ = [
     "packaged_case",
     "DEFAULT_CASE",
     "EXTENSION_SECTIONS",
+    "key_table",
+    "scene_sections",
     "DSMCScheme",
     "DSMCKernel",
     "DSMCSettings",
@@ -201,7 +203,7 @@ class Initial:
 
     kind: InitialKind = field(default=InitialKind.NOISE, metadata=_meta("-", doc="hcs | shear | longitudinal | noise"))
     amplitude: float = field(default=0.01, metadata=_meta("scaled", 0.0, 0.5, doc="mode amplitude or noise rms"))
-    mode: int = field(default=1, metadata=_meta("-", 1, 1024, doc="wave number index: k = 2 pi mode / L"))
+    mode: int = field(default=1, metadata=_meta("-", 1, 1024, doc="wave number index: k = 2 pi mode / L; also below half the cells along direction (Nyquist)"))
     direction: str = field(default="x", metadata=_meta("-", doc="axis of the wave vector (x, y, z)"))
     component: str = field(default="y", metadata=_meta("-", doc="velocity component of a shear mode (x, y, z)"))
     branch: int = field(default=0, metadata=_meta("-", 0, 2, doc="longitudinal eigenmode index, by real part (0 = heat mode)"))
@@ -229,7 +231,7 @@ class Numerics:
     cfl: float = field(default=0.5, metadata=_meta("1", 0.0, 1.5, lo_open=True, doc="dt <= cfl dx / max(c + |U|)"))
     fourier: float = field(default=0.5, metadata=_meta("1", 0.0, 1.2, lo_open=True, doc="dt <= fourier / (2 D sum 1/dx^2), D the largest diffusivity"))
     collision_dt: float = field(default=0.5, metadata=_meta("mean free times", 0.0, 2.0, lo_open=True, doc="dt <= collision_dt / max nu"))
-    dt_max: float = field(default=math.inf, metadata=_meta("1/nu_0 (scaled time)", 0.0, None, lo_open=True, doc="largest step", inf_ok=True))
+    dt_max: float = field(default=math.inf, metadata=_meta("scaled time s (ds = nu_H dt)", 0.0, None, lo_open=True, doc="largest step, in scaled time at the current HCS clock", inf_ok=True))
     convection: str = field(default="central", metadata=_meta("-", doc="central | upwind | muscl: added face dissipation (granhydro.solver.convection)"))
     rhie_chow: float = field(default=0.25, metadata=_meta("1", 0.0, 1.0, doc="pressure-smoothing face correction of the mass flux (0 = off)"))
     # implicit (fipy_*) schemes only; the explicit schemes ignore them
@@ -583,6 +585,38 @@ def scene_keys() -> list[str]:
     """Every ``section.key`` a scene accepts (the ``[dsmc]`` keys included)."""
     secs = dict(_SECTIONS, dsmc=DSMCSettings)
     return [f"{name}.{f.name}" for name, cls in secs.items() for f in dataclasses.fields(cls)]
+
+
+def scene_sections() -> dict:
+    """Every scene section and the dataclass that validates it, in file order (the generic ones, then the
+    extension sections: ``[dsmc]``, ``[drive]``, ``[walls]``, ``[model]``, ``[kinetic]``)."""
+    return dict(_SECTIONS, dsmc=DSMCSettings, drive=DriveSettings, walls=Walls, model=ModelSettings,
+                kinetic=KineticSettings)
+
+
+def key_table(sections=None) -> list[dict]:
+    """One row per scene key, from the definitions the loader enforces: ``key``, ``unit``, ``default``, ``valid``
+    (the numeric range, or the values of a choice) and ``doc``.  ``sections``: names to keep (default: all)."""
+    rows = []
+    for name, cls in scene_sections().items():
+        if sections and name not in sections:
+            continue
+        hints = typing.get_type_hints(cls)
+        for f in dataclasses.fields(cls):
+            m, tp = f.metadata, hints[f.name]
+            default = f.default if f.default is not dataclasses.MISSING else f.default_factory()
+            inner = typing.get_args(tp)[0] if typing.get_origin(tp) is tuple else tp
+            if isinstance(inner, type) and issubclass(inner, enum.Enum):
+                valid = " | ".join(e.value for e in inner)
+            elif inner in (int, float) and (m.get("lo") is not None or m.get("hi") is not None):
+                valid = _range_text(m) + (" (inf allowed)" if m.get("inf_ok") else "")
+            elif inner is bool:
+                valid = "true | false"
+            else:
+                valid = ""
+            rows.append({"key": f"{name}.{f.name}", "unit": m.get("unit", ""), "default": _toml_value(default),
+                         "valid": valid, "doc": m.get("doc", "")})
+    return rows
 
 
 def closest_key(name: str) -> str:

@@ -86,7 +86,7 @@ def main() -> None:
               f"{' (relative)' if name == 'cooling rate' else ''}")
     fig = ROOT / "docs" / "figures" / "dsmc_hcs_alpha07"
     dsmc_main(["hcs", "--alpha", "0.7", "--particles", str(N), "--collisions-per-particle", str(C),
-               "--seed", "7", "--out", str(fig), "--no-progress"])
+               "--seed", "7", "--out", str(fig), "--no-progress", "--force"])
     print(f"total wall time {time.perf_counter() - t0:.0f} s")
 
 

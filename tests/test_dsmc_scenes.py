@@ -185,13 +185,15 @@ def test_shear_mode_rate_inelastic_dilute():
 
 # --- homogeneous limit -----------------------------------------------------------------------------
 def test_homogeneous_limit_matches_homogeneous_dsmc():
-    """A uniform 1D box (cells, contact-point partners) against dsmc.hcs: T(t) and a2 at alpha = 0.5."""
+    """A uniform 1D box (cells, contact-point partners) against dsmc.hcs: T(t) and a2 at alpha = 0.5, 8 seeds a side,
+    within 4 standard errors of the difference (nothing added)."""
     from dsmc.hcs import HCSConfig, HCSRun
 
     alpha, phi, N, C_end = 0.5, 0.1, 5000, 12.0
     lnT_s, a2_s, lnT_h, a2_h = [], [], [], []
     t_end = None
-    for seed in range(3):
+    seeds = 8
+    for seed in range(seeds):
         sc = dsmc_scene(uniform_case(alpha, phi, 4.0, 4) .replace("scaled_time = 1000.0", f"collisions = {C_end}"),
                         f"particles = {N}\nseed = {seed}\n")
         res = run_scene(sc, None)
@@ -212,11 +214,11 @@ def test_homogeneous_limit_matches_homogeneous_dsmc():
     ls = np.array([np.interp(t_cmp, t, y) for t, y in lnT_s])
     lh = np.array([np.interp(t_cmp, t, y) for t, y in lnT_h])
     d = ls.mean() - lh.mean()
-    err = math.sqrt(ls.var(ddof=1) / 3 + lh.var(ddof=1) / 3)
-    assert abs(d) < max(4 * err, 0.01 * abs(lh.mean())), (d, err, lh.mean())
+    err = math.sqrt(ls.var(ddof=1) / seeds + lh.var(ddof=1) / seeds)
+    assert abs(d) < 4 * err and err < 0.01 * abs(lh.mean()), (d, err, lh.mean())
     da2 = np.mean(a2_s) - np.mean(a2_h)
-    err2 = math.sqrt(np.var(a2_s, ddof=1) / 3 + np.var(a2_h, ddof=1) / 3)
-    assert abs(da2) < 4 * err2 + 1e-3, (np.mean(a2_s), np.mean(a2_h), err2)
+    err2 = math.sqrt(np.var(a2_s, ddof=1) / seeds + np.var(a2_h, ddof=1) / seeds)
+    assert abs(da2) < 4 * err2 and err2 < 0.005, (np.mean(a2_s), np.mean(a2_h), err2)
     assert np.mean(a2_h) > 0.03  # alpha = 0.5: a2 ~ 0.05 (first Sonine), clearly resolved
 
 

@@ -54,13 +54,17 @@ def _elastic_viscosity(phi, closure, seed, particles=5000, s_end=300.0):
     return summarize(run, 20.0), run
 
 
-def test_dilute_elastic_viscosity_is_chapman_enskog():
+def test_dilute_elastic_viscosity_is_chapman_enskog_within_its_error():
+    """The dilute viscosity against Chapman-Enskog times the BGK shear thinning at a* = 0.1 (F = 0.987), within 4
+    standard errors and nothing more: about 6 % here (se 1.5 %). That resolves the Lees-Edwards shear and the
+    thermostat (an error in either moves eta by O(1)), not the Sonine factor 1.016 nor the model dependence of F
+    (a fraction of 1 - F = 1.3 %), which are below it."""
     s, run = _elastic_viscosity(0.01, "boltzmann", seed=11)
     eta = s["eta_star"]
     F = non_newtonian_factor(0.1)
     expect = CE_FACTOR / C * F
-    assert eta["stderr"] < 0.03
-    assert abs(eta["mean"] - expect) <= 4 * eta["stderr"] + abs(1 - F), (eta, expect)
+    assert eta["stderr"] < 0.02
+    assert abs(eta["mean"] - expect) <= 4 * eta["stderr"], (eta, expect)
     assert s["violations"] == 0
     # the shear keeps total momentum at zero (collisions conserve it pair by pair)
     assert np.abs(run.V.sum(axis=1)).max() < 1e-9 * np.abs(run.V).sum()

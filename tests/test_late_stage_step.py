@@ -32,5 +32,12 @@ def test_fourier_one_keeps_the_mode_rates(case):
 
 @pytest.mark.parametrize("case", ["cluster_3d.toml", "default_cluster_2d.toml"])
 def test_step_rule_accepts_fourier_one_on_the_cluster_scenes(case):
+    from granhydro.solver.steprule import SPURIOUS_RATE, spectrum, spurious_rate
+
     sim = build(load_scene(case, ["numerics.fourier=1.0"]))  # check_step_rule (the von Neumann check) runs in build
-    assert sim.scene.numerics.fourier == 1.0
+    lim = sim.step_limits()
+    dt_s = min(lim.values()) * (sim.nu_ref if sim.scaled else float(sim.hcs.nu_H(sim.time)))
+    lams = spectrum(sim)
+    scheme = sim.scene.numerics.time_scheme.value
+    assert spurious_rate(scheme, dt_s, lams) <= SPURIOUS_RATE  # the step fourier = 1 gives is linearly stable
+    assert spurious_rate(scheme, 4.0 * dt_s, lams) > SPURIOUS_RATE  # and the check can fail: 4x that step is not

@@ -113,10 +113,13 @@ def reparse_case_items(args: argparse.Namespace, prog: str, add_options) -> list
     """
     rest = OneLineParser(prog=prog)
     add_options(rest)
+    for action in rest._actions:  # only the options given in the remainder reach the namespace (a given 0 too)
+        if action.dest != "help":
+            action.default = argparse.SUPPRESS
     rest.add_argument("items", nargs="*")
     more = rest.parse_intermixed_args(args.items)
     for k, v in vars(more).items():
-        if k != "items" and v not in (None, False):
+        if k != "items":
             setattr(args, k, v)
     return list(more.items)
 

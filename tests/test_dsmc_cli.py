@@ -160,3 +160,16 @@ def test_hcs_restart_refuses_other_options_and_foreign_folders(tmp_path, capsys)
     other.mkdir()
     assert main(["hcs", "--restart", str(other), "--no-progress"]) == 2
     assert "not a dsmc hcs run folder" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("opt", ["--particles", "--replicas"])
+def test_an_option_of_zero_after_the_case_file_is_refused_not_dropped(tmp_path, capsys, opt):
+    """Options may follow the case file; a value 0 there is the user's value (it was taken for 'not given' and the
+    run went on with the case's), so it is refused like the same option before the case."""
+    from dsmc.cli import main
+
+    for args in (["run", "shear_mode_1d.toml", opt, "0"], ["run", opt, "0", "shear_mode_1d.toml"]):
+        out = tmp_path / ("o" + str(len(args)) + opt)
+        assert main(args + ["--out", str(out), "--no-progress"]) == 2
+        assert not out.exists()
+        assert "outside the valid range" in capsys.readouterr().err

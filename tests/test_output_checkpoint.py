@@ -147,3 +147,37 @@ def test_load_restart_finds_the_last_checkpoint_and_checks_the_case(tmp_path):
         load_restart(tmp_path, code="granhydro", case_text=OTHER)
     with pytest.raises(CheckpointError, match="not a 'dsmc' run"):
         load_restart(tmp_path, code="dsmc")
+
+
+def test_the_case_identity_is_its_content_not_its_comments(tmp_path):
+    """A code change that only rewords a unit comment of the resolved case.toml (or its header) must not strand a
+    run's checkpoints: the identity is the parsed TOML. Runs written with the raw-text hash (before) restart too,
+    also when their checkpoints mix both identities (a run continued after the change)."""
+    import hashlib
+
+    from granhydro.output.checkpoint import case_hashes
+
+    noted = "# resolved scene\n[scene]\nalpha = 0.9  # 1 (restitution)\nphi = 0.05  # solid fraction\n"
+    assert case_hash(noted) == case_hash(CASE) != case_hash(OTHER)
+    assert case_hash(CASE.replace("0.05", "0.050")) == case_hash(CASE)  # the same float
+    assert case_hash(CASE.replace("0.05", "0.06")) != case_hash(CASE)
+    legacy = hashlib.sha256(CASE.encode()).hexdigest()
+    assert case_hashes(CASE) == (case_hash(CASE), legacy)
+    # a run of the old identity: run.json and its first checkpoint carry the raw-text hash
+    prepare_outdir(tmp_path, code="granhydro", case_text=CASE)
+    info = json.loads((tmp_path / "run.json").read_text())
+    (tmp_path / "run.json").write_text(json.dumps({**info, "case_sha256": legacy}))
+    p10 = save_checkpoint(checkpoint_path(tmp_path, 10), {"s": np.array([10])}, _meta(10))
+    with np.load(p10) as z:  # rewrite the checkpoint's own identity to the old one
+        arrays = {k: z[k] for k in z.files}
+    meta = json.loads(str(arrays.pop("__meta__")[()]))
+    meta["case_sha256"] = legacy
+    with open(p10, "wb") as fh:
+        np.savez(fh, **arrays, __meta__=np.array(json.dumps(meta)))
+    assert load_checkpoint(p10)[1]["case_sha256"] == legacy
+    prepare_outdir(tmp_path, code="granhydro", case_text=noted, restart=True)
+    save_checkpoint(checkpoint_path(tmp_path, 20), {"s": np.array([20])}, _meta(20, case=noted))
+    arrays, meta, p = load_restart(tmp_path, code="granhydro", case_text=noted)
+    assert meta["step"] == 20
+    with pytest.raises(CheckpointError, match="different case"):
+        load_restart(tmp_path, code="granhydro", case_text=OTHER)

@@ -57,6 +57,7 @@ __all__ = [
     "CheckpointError",
     "OutdirInUse",
     "case_hash",
+    "case_hashes",
     "save_checkpoint",
     "load_checkpoint",
     "checkpoint_path",
@@ -107,8 +108,44 @@ def _version() -> str:
 
 
 def case_hash(case_text: str) -> str:
-    """sha256 (hex) of the resolved case's TOML text, the identity of a run's case."""
-    return hashlib.sha256(case_text.encode("utf-8")).hexdigest()
+    """sha256 (hex) of the resolved case's content, the identity of a run's case: the TOML parsed and written as
+    canonical JSON, so that comments (the unit notes of the resolved ``case.toml``, a header) and layout are not
+    part of it and a documentation change does not strand a run's checkpoints.  Text that is not TOML: its bytes."""
+    import tomllib
+
+    try:
+        blob = json.dumps(tomllib.loads(case_text), sort_keys=True, default=str)
+    except tomllib.TOMLDecodeError:
+        blob = case_text
+    return hashlib.sha256(blob.encode("utf-8")).hexdigest()
+
+
+def case_hashes(case_text: str) -> tuple[str, str]:
+    """The identities a run of ``case_text`` may carry: :func:`case_hash`, and the sha256 of the raw text that runs
+    written before it carry (their checkpoints still restart)."""
+    return case_hash(case_text), hashlib.sha256(case_text.encode("utf-8")).hexdigest()
+
+
+def _accepted_hashes(outdir: Path, stored: str | None, case_text: str) -> tuple[str, ...] | None:
+    """The identities under which the run in ``outdir`` (``stored``: its run.json hash) is a run of ``case_text``,
+    or ``None`` when it is not: :func:`case_hashes`, or, for a run of the raw-text identity whose wording has changed
+    since, its stored ``case.toml`` when that text is the one it was hashed from and has the same content."""
+    hs = case_hashes(case_text)
+    if stored is None or stored in hs:
+        return hs + ((stored,) if stored is not None and stored not in hs else ())
+    copy = outdir / CASE_COPY
+    if copy.exists():
+        old = copy.read_text(encoding="utf-8")
+        if case_hashes(old)[1] == stored and case_hash(old) == hs[0]:
+            return hs + (stored,)
+    return None
+
+
+def _hash_ok(got, expect) -> bool:
+    """``expect``: ``None`` (anything), one hash, or a tuple of accepted hashes."""
+    if expect is None:
+        return True
+    return got in expect if isinstance(expect, tuple) else got == expect
 
 
 def versions_compatible(a: str, b: str) -> bool:
@@ -179,7 +216,7 @@ def save_checkpoint(path: str | os.PathLike, arrays: Mapping[str, np.ndarray], m
 
 def load_checkpoint(
     path: str | os.PathLike,
-    expect_case_hash: str | None = None,
+    expect_case_hash: str | tuple[str, ...] | None = None,
     expect_code: str | None = None,
 ) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
     """Read a checkpoint: ``(arrays, meta)``; refuse one that does not belong to this run."""
@@ -211,10 +248,11 @@ def load_checkpoint(
         )
     if expect_code is not None and meta.get("code") != expect_code:
         raise CheckpointError(f"{path}: a {meta.get('code')!r} checkpoint, this is {expect_code!r}")
-    if expect_case_hash is not None and meta.get("case_sha256") != expect_case_hash:
+    if not _hash_ok(meta.get("case_sha256"), expect_case_hash):
+        mine = expect_case_hash[0] if isinstance(expect_case_hash, tuple) else expect_case_hash
         raise CheckpointError(
             f"{path}: checkpoint is for a different case (case sha256 {str(meta.get('case_sha256'))[:12]}..., "
-            f"this case {expect_case_hash[:12]}...)"
+            f"this case {mine[:12]}...)"
         )
     return arrays, meta
 
@@ -237,7 +275,7 @@ def list_checkpoints(outdir: str | os.PathLike) -> list[tuple[int, Path]]:
     return sorted(out)
 
 
-def latest_checkpoint(outdir: str | os.PathLike, expect_case_hash: str | None = None,
+def latest_checkpoint(outdir: str | os.PathLike, expect_case_hash: str | tuple[str, ...] | None = None,
                       expect_code: str | None = None) -> Path | None:
     """The highest-step checkpoint in ``outdir`` that loads and belongs to this run (``None`` if none).
 
@@ -327,7 +365,7 @@ def prepare_outdir(
         if restart:
             if info.get("code") not in (None, code):
                 raise OutdirInUse(f"{outdir} holds a {info.get('code')!r} run, not a {code!r} run; cannot restart it")
-            if info.get("case_sha256") not in (None, h):
+            if _accepted_hashes(outdir, info.get("case_sha256"), case_text) is None:
                 raise OutdirInUse(
                     f"{outdir} holds a run of a different case (case sha256 {info['case_sha256'][:12]}..., "
                     f"this case {h[:12]}...); cannot restart it"
@@ -370,14 +408,16 @@ def load_restart(
     if info.get("code") != code:
         raise CheckpointError(f"--restart {outdir}: a {info.get('code')!r} run, not a {code!r} run")
     expect = info.get("case_sha256")
+    if case_text is None and (outdir / CASE_COPY).exists():
+        case_text = (outdir / CASE_COPY).read_text(encoding="utf-8")
     if case_text is not None:
-        h = case_hash(case_text)
-        if expect is not None and h != expect:
+        hs = _accepted_hashes(outdir, expect, case_text)
+        if hs is None:
             raise CheckpointError(
                 f"--restart {outdir}: the folder holds a run of a different case (case sha256 {expect[:12]}..., "
-                f"this case {h[:12]}...)"
+                f"this case {case_hash(case_text)[:12]}...)"
             )
-        expect = h
+        expect = hs  # checkpoints of either identity (a run begun before the canonical hash, continued after it)
     p = latest_checkpoint(outdir, expect_case_hash=expect, expect_code=code)
     if p is None:
         raise CheckpointError(f"--restart {outdir}: no checkpoint in {outdir / CHECKPOINT_DIR}")

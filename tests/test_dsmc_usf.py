@@ -198,3 +198,20 @@ def test_dsmc_keys_the_usf_engine_does_not_read_are_refused():
     r = subprocess.run([sys.executable, "-m", "dsmc.cli", "usf", CASE, "dsmc.window=2", "--out", "/nonexistent/x"],
                        capture_output=True, text=True)
     assert r.returncode != 0 and "dsmc.window is set" in r.stderr and "Traceback" not in r.stderr, r.stderr
+
+
+def test_the_levels_of_one_case_run_with_their_default_folders_one_after_the_other(tmp_path):
+    """README order: the hydro run, the kinetic level, the DSMC, each with its default folder (output.dir, + '-kinetic',
+    + '-dsmc'); none claims another's. A second DSMC run into its folder is refused without suggesting a --restart
+    that dsmc usf does not have."""
+    env_cmd = [sys.executable, "-m"]
+    short = ["stop.scaled_time=4"]
+    runs = [["granhydro.cli", "run", CASE, "--no-progress"] + short,
+            ["granhydro.cli", "run", CASE, "model.level=kinetic", "--no-progress"] + short,
+            ["dsmc.cli", "usf", CASE, "--no-plots", "dsmc.particles=400"] + short]
+    for args in runs:
+        r = subprocess.run(env_cmd + args, capture_output=True, text=True, cwd=tmp_path)
+        assert r.returncode == 0, (args, r.stderr[-2000:])
+    assert {p.name for p in tmp_path.iterdir()} == {"usf-dilute-run", "usf-dilute-run-kinetic", "usf-dilute-run-dsmc"}
+    r = subprocess.run(env_cmd + runs[2], capture_output=True, text=True, cwd=tmp_path)
+    assert r.returncode == 2 and "use --force to overwrite it, or another --out" in r.stderr and "--restart" not in r.stderr

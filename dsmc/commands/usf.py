@@ -15,7 +15,7 @@ from pathlib import Path
 
 
 def _options(p) -> None:
-    p.add_argument("--out", type=Path, default=None, help="output folder (default: the case's output.dir)")
+    p.add_argument("--out", type=Path, default=None, help="output folder (default: the case's output.dir + '-dsmc')")
     p.add_argument("--s-start", type=float, default=None, dest="s_start",
                    help="start of the steady-state averages in s = nu(n, T0) t (default: a fifth of stop.scaled_time)")
     p.add_argument("--force", action="store_true", help="overwrite an earlier run in --out")
@@ -77,9 +77,9 @@ def run(args: argparse.Namespace) -> int:
     s_start = cfg.s_end / 5.0 if args.s_start is None else float(args.s_start)
     if not (0.0 <= s_start < cfg.s_end):
         raise ValueError(f"s-start = {s_start!r} is outside the valid range 0 <= s-start < stop.scaled_time = {cfg.s_end}")
-    out = Path(args.out) if args.out is not None else Path(scene.output.dir)
+    out = Path(args.out) if args.out is not None else Path(scene.output.dir + "-dsmc")  # as dsmc run's default
     case_text = scene_to_toml(scene, header="resolved scene of a dsmc usf run")
-    prepare_outdir(out, code="dsmc-usf", case_text=case_text, force=args.force)
+    prepare_outdir(out, code="dsmc-usf", case_text=case_text, force=args.force, restartable=False)
     atomic_write_text(out / "case.toml", case_text)
     sim = USFRun(cfg)
     try:

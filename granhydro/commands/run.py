@@ -31,7 +31,8 @@ def add_parser(sub):
 def _options(p):
     from ..cliutil import add_restart_option
 
-    p.add_argument("--out", default=None, help="output folder (default: the case's output.dir)")
+    p.add_argument("--out", default=None, help="output folder (default: the case's output.dir; + '-kinetic' for "
+                   "model.level = kinetic)")
     p.add_argument("--force", action="store_true",
                    help="write into a folder that holds a previous run (its outputs are removed) or other files (kept)")
     add_restart_option(p)
@@ -54,13 +55,16 @@ def run(args) -> int:
     if restart and case is None and (Path(restart) / "case.toml").is_file():
         case = str(Path(restart) / "case.toml")  # --restart DIR: the run's own resolved case
     scene = load_case(case, overrides, cost=lambda sc: cost_text(Simulation(sc)))
-    if restart == "":
-        restart = scene.output.dir
-    out = restart or args.out or scene.output.dir
     from ..integrators import integrator_class
     from ..scene import Level, SceneError, model_settings
 
     kinetic = model_settings(scene).level is Level.KINETIC
+    # the kinetic level's default folder has its own suffix (as dsmc run's '-dsmc'): the levels of one case, run one
+    # after the other with their defaults, do not claim each other's folder
+    default_out = scene.output.dir + ("-kinetic" if kinetic else "")
+    if restart == "":
+        restart = default_out
+    out = restart or args.out or default_out
     Integrator = integrator_class(scene)  # noqa: N806 - the scene's level and kind: same writers, same run loop
     try:
         meta = None

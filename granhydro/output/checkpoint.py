@@ -346,6 +346,7 @@ def prepare_outdir(
     force: bool = False,
     restart: bool = False,
     extra: Mapping[str, Any] | None = None,
+    restartable: bool = True,
 ) -> Path:
     """Claim ``outdir`` for a run of ``case_text``; see module docstring.  Call BEFORE any work starts.
 
@@ -374,7 +375,9 @@ def prepare_outdir(
         if not force:
             what = f"a {info.get('code', 'previous')} run" + (
                 f" (case sha256 {info['case_sha256'][:12]}...)" if "case_sha256" in info else "")
-            raise OutdirInUse(f"{outdir} already holds {what}; use --force to overwrite or --restart to continue it")
+            how = "use --force to overwrite or --restart to continue it" if restartable else (
+                "use --force to overwrite it, or another --out")
+            raise OutdirInUse(f"{outdir} already holds {what}; {how}")
         clear_run_outputs(outdir)
     elif restart:
         raise OutdirInUse(f"{outdir} holds no run to restart")

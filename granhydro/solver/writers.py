@@ -48,10 +48,15 @@ class RunWriter(RunOutput):
         s = self.sim
         rate = linear_rate(s)
         extra = {} if rate is None else {"mode_growth_rate": rate, "mode_growth_rate_source": "granhydro.stability.LinearHCS"}
+        free = cools_freely(s.scene)
+        if free:
+            extra["time_unit"] = "time: physical t (code units); scaled_time: s with ds = nu_H dt"
+        else:  # walls or a drive: the clock runs at the fixed rate nu_0 (FixedClock), T_H is the constant T0
+            extra["time_unit"] = "time: physical t (code units); scaled_time: s = nu_0 t, nu_0 = nu(<n>, T0)"
+            extra["T_H_column"] = "T0, the fixed reference temperature of this scene's clock (not a cooling HCS)"
         return run_metadata(s.alpha, s.scene.material.phi, s.closure, T0=s.T_ref, transport=s.transport,
-                            hcs_cooling=cools_freely(s.scene), variables=s.scene.numerics.variables.value, cells=s.box.ncells,
-                            box_sigma=" x ".join(f"{L:.6g}" for L in s.box.lengths) or "homogeneous",
-                            time_unit="time: physical t (code units); scaled_time: s with ds = nu_H dt", **extra)
+                            hcs_cooling=free, variables=s.scene.numerics.variables.value, cells=s.box.ncells,
+                            box_sigma=" x ".join(f"{L:.6g}" for L in s.box.lengths) or "homogeneous", **extra)
 
     def state(self):
         meta = {"code": "granhydro", "case_text": self.case_text}

@@ -60,6 +60,12 @@ def dispatch(prog: str, description: str, modules: Sequence[str], argv: Sequence
         msg = str(exc).splitlines()[0] if str(exc) else exc.__class__.__name__
         print(f"{prog} {args.command}: error: {msg}", file=sys.stderr)
         return EXIT_BAD_INPUT
+    except BrokenPipeError:  # stdout closed early (``granhydro dispersion ... | head``): not an error of the command
+        import os
+
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())  # the interpreter's final flush goes nowhere instead of raising
+        return 0
     except KeyboardInterrupt:  # a command without its own interrupt path
         print(f"{prog} {args.command}: interrupted ({signal_name(last_signal())})", file=sys.stderr)
         return exit_status(last_signal())

@@ -87,3 +87,15 @@ def test_dispersion_refuses_a_missing_folder_and_creates_none(opt, name, capsys,
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and f"{opt} '{target}'" in err and "does not exist" in err
     assert not (tmp_path / "nonexistent").exists()
+
+
+def test_output_piped_into_head_ends_quietly():
+    """``granhydro dispersion ... | head -1``: the closed pipe is not an error of the command (no traceback, exit 0)."""
+    import shlex
+    import subprocess
+    import sys
+
+    cmd = f"{shlex.quote(sys.executable)} -m granhydro.cli dispersion --alpha 0.9 --phi 0.1 --nk 4000 | head -1"
+    r = subprocess.run(["bash", "-o", "pipefail", "-c", cmd], capture_output=True, text=True)
+    assert r.stdout.startswith("k,") and "Traceback" not in r.stderr and "BrokenPipe" not in r.stderr, r.stderr
+    assert r.returncode == 0

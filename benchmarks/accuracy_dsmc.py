@@ -25,6 +25,7 @@ Writes docs/figures/accuracy_dsmc.csv (one row per configuration, run_metadata a
 prefactors in the header) and docs/figures/accuracy_dsmc.png.
 
 Run:  FIPY_SOLVERS=scipy python benchmarks/accuracy_dsmc.py [--quick]
+      FIPY_SOLVERS=scipy NUMBA_NUM_THREADS=1 python benchmarks/accuracy_dsmc.py --cell-bias   # the cell-size table only
 """
 from __future__ import annotations
 
@@ -289,7 +290,24 @@ def _lambda_over_l():
 LAMBDA_OVER_L = _lambda_over_l()
 
 
+def cell_bias(particles: int = 20000, replicas: int = 96, subcells=(16, 8, 4, 2, 1)):
+    """``--cell-bias``: the collision-cell bias of the dilute shear-mode rate (= of the viscosity) at 96 replicas x 2e4
+    particles per cell size, against the finest (dsmc/cellsize.py's table; about 6 min of one core in all)."""
+    rows = [shear_run(particles, replicas, sub) | {"subcells": sub} for sub in subcells]
+    ref = rows[0]
+    print(f"reference: subcells {ref['subcells']} (cell {ref['cell_over_l']:.3f} l): rate {ref['rate']:.6f} +- "
+          f"{ref['stderr']:.6f}, {100 * ref['rel_error']:+.2f} % +- {100 * ref['rel_stderr']:.2f} % from -eta* k^2")
+    for r in rows[1:]:
+        q = r["rate"] / ref["rate"]
+        se = abs(q) * math.hypot(r["stderr"] / r["rate"], ref["stderr"] / ref["rate"])
+        print(f"cell {r['cell_over_l']:.3f} l (subcells {r['subcells']}): rate {r['rate']:.6f} +- {r['stderr']:.6f} "
+              f"({100 * r['rel_error']:+.1f} % from theory); bias against the reference {100 * (q - 1):+.1f} % +- "
+              f"{100 * se:.1f} %  wall {r['wall_s']:.0f} s", flush=True)
+
+
 def main():
+    if "--cell-bias" in sys.argv:
+        return cell_bias()
     from granhydro.closures import get_closure
     from granhydro.output import run_metadata, write_csv
 

@@ -1,8 +1,8 @@
 """Collision-cell size: the default (cells <= l/4) and the expected bias of a coarser setting.
 
 The transport coefficients the DSMC reproduces grow with the collision-cell size ``dx``
-(measured on the dilute shear mode, docs/accuracy.md: viscosity +1.5 / +10.5 / +19 / +41 % at
-``dx / l`` = 0.25 / 0.49 / 0.98 / 1.96, ``l = v0 / nu_H`` the mean free path of the kinetic-model
+(measured on the dilute shear mode against the cell-converged run, docs/accuracy.md: viscosity
+-0.4 +- 1.8 / +2.5 +- 1.7 / +13.8 +- 1.8 / +40.7 +- 2.0 % at ``dx / l`` = 0.25 / 0.49 / 0.98 / 1.96, ``l = v0 / nu_H`` the mean free path of the kinetic-model
 nu, the unit that table was measured in, whatever the scene's transport set).  The
 default ``dsmc.subcells = 0`` (auto) subdivides each output cell into the fewest collision
 cells per axis that keep ``dx <= l/4``: at the mean density when a replica is built
@@ -25,14 +25,18 @@ from granhydro.closures import n_from_phi
 from granhydro.hcs import mean_free_path_l
 from granhydro.scene import DSMC_MIN_PER_CELL, Scene
 
-__all__ = ["TARGET_CELL_OVER_L", "REGRID_EVERY", "CellSizeWarning", "viscosity_bias", "resolve_subcells",
+__all__ = ["TARGET_CELL_OVER_L", "REGRID_EVERY", "CellSizeWarning", "viscosity_bias", "viscosity_bias_se", "resolve_subcells",
            "subcells_for_density", "local_subcells", "cell_over_l"]
 
-#: Largest collision cell, in mean free paths, the default keeps (2 % viscosity bias).
+#: Largest collision cell, in mean free paths, the default keeps (no resolved viscosity bias there: -0.4 +- 1.8 %).
 TARGET_CELL_OVER_L = 0.25
-#: Measured viscosity bias (fraction) against dx / l (docs/accuracy.md, dilute shear mode).
+#: Measured viscosity bias (fraction) against dx / l (docs/accuracy.md, "Dilute shear mode": the decay rate of the
+#: dilute elastic shear mode, 96 replicas x 2e4 particles per cell size, against the run at dx = 0.123 l; one
+#: standard error 0.017-0.020). The l/4 point, unresolved (-0.004 +- 0.018), is taken as 0.
 _BIAS_DX = np.array([0.0, 0.25, 0.49, 0.98, 1.96])
-_BIAS = np.array([0.0, 0.015, 0.105, 0.19, 0.41])
+_BIAS = np.array([0.0, 0.0, 0.025, 0.138, 0.407])
+#: One standard error of each measured point of :data:`_BIAS` (the warning quotes it)
+_BIAS_SE = np.array([0.0, 0.018, 0.017, 0.018, 0.020])
 
 
 #: Steps between two re-evaluations of the automatic collision cells from the local density (a mean free
@@ -42,6 +46,12 @@ REGRID_EVERY = 10
 
 class CellSizeWarning(UserWarning):
     """Collision cells coarser than l/4: the transport coefficients are biased upwards."""
+
+
+def viscosity_bias_se(cell_over_l: float) -> float:
+    """One standard error of :func:`viscosity_bias` (interpolated between the measured points, the last one's
+    beyond them)."""
+    return float(np.interp(float(cell_over_l), _BIAS_DX, _BIAS_SE))
 
 
 def viscosity_bias(cell_over_l: float) -> float:
@@ -82,7 +92,8 @@ def resolve_subcells(scene: Scene, warn: bool = True) -> int:
     if warn and r > TARGET_CELL_OVER_L * (1 + 1e-9):
         warnings.warn(
             f"{why}: collision cells of {r:.3g} l (l = {l_mean:.3g} sigma at the mean density) are coarser than "
-            f"l/4; expect the viscosity about {100 * viscosity_bias(r):+.0f} % too large (docs/accuracy.md); "
+            f"l/4; expect the viscosity about {100 * viscosity_bias(r):+.0f} % (+-{100 * viscosity_bias_se(r):.0f} %) too "
+            f"large (docs/accuracy.md); "
             f"use dsmc.subcells = 0 (auto) with enough particles, or dsmc.subcells >= {want}",
             CellSizeWarning, stacklevel=3)
     return sub

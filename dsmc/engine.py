@@ -203,14 +203,15 @@ class SceneDSMC:
             self._cap_warned = True
             import warnings
 
-            from .cellsize import CellSizeWarning, viscosity_bias
+            from .cellsize import CellSizeWarning, viscosity_bias, viscosity_bias_se
 
             r = want / sub * 0.25
             warnings.warn(
                 f"dsmc.subcells = 0 (auto): the densest region needs {want} collision cells per output cell per axis "
                 f"(l/4 there) at step {self.step_count}, the particles allow {sub} ({self.cfg.particles} particles, 2 "
                 f"per collision cell at least): cells of about {r:.2g} l there; expect the viscosity there about "
-                f"{100 * viscosity_bias(r):+.0f} % too large (docs/accuracy.md); raise dsmc.particles",
+                f"{100 * viscosity_bias(r):+.0f} % (+-{100 * viscosity_bias_se(r):.0f} %) too large (docs/accuracy.md); "
+                f"raise dsmc.particles",
                 CellSizeWarning, stacklevel=2)
         if sub != self.subcells:
             self._regrid(sub)

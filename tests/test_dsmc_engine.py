@@ -80,12 +80,14 @@ def test_auto_subcells_keep_cells_below_a_quarter_mean_free_path_and_coarse_ones
         warnings.simplefilter("error")
         sub = resolve_subcells(sc)  # auto: no warning
     assert 2.5 / sub <= 0.25 * l < 2.5 / (sub - 1)  # the fewest subcells with dx <= l/4
-    with pytest.warns(CellSizeWarning, match=r"dsmc.subcells = 1: .* viscosity about \+\d+ % too large"):
+    with pytest.warns(CellSizeWarning, match=r"dsmc.subcells = 1: .* viscosity about \+\d+ % \(\+-\d+ %\) too large"):
         resolve_subcells(_scene(0.9, 0.1, 20.0, 8, 1, "particles = 20000\nsubcells = 1"))
     with pytest.warns(CellSizeWarning, match="capped"):  # the particle floor forces coarse cells
         resolve_subcells(_scene(0.9, 0.1, 20.0, 8, 1, "particles = 100"))
-    assert viscosity_bias(0.25) == pytest.approx(0.015) and viscosity_bias(0.98) == pytest.approx(0.19)
-    assert viscosity_bias(3.0) > viscosity_bias(1.96)
+    # the interpolation is monotone, zero at and below l/4 and linear beyond the last measured point
+    assert viscosity_bias(0.1) == viscosity_bias(0.25) == 0.0 < viscosity_bias(0.3) < viscosity_bias(0.49)
+    assert viscosity_bias(3.0) - viscosity_bias(1.96) == pytest.approx(
+        (3.0 - 1.96) * (viscosity_bias(1.96) - viscosity_bias(0.98)) / (1.96 - 0.98))
 
 
 def _equilibrium(kernel, seed, steps=40):

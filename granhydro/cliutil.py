@@ -79,7 +79,8 @@ def add_restart_option(p, what: str = "the run") -> None:
     """``--restart [DIR]``: continue ``what`` in DIR from its latest checkpoint (see :func:`restart_dir`)."""
     p.add_argument("--restart", nargs="?", const=True, default=None, metavar="DIR",
                    help=f"continue {what} in DIR from its latest checkpoint(s); the case is DIR/case.toml (a case "
-                   "file or overrides given as well must resolve to the same case). '--restart --out DIR' works too")
+                   "file or overrides given as well must resolve to the same case; stop.* may change, to run further). "
+                   "'--restart --out DIR' works too")
 
 
 def restart_dir(args: argparse.Namespace, items: list[str] | None = None, default_out: str | None = None) -> str | None:

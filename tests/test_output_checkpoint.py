@@ -181,3 +181,21 @@ def test_the_case_identity_is_its_content_not_its_comments(tmp_path):
     assert meta["step"] == 20
     with pytest.raises(CheckpointError, match="different case"):
         load_restart(tmp_path, code="granhydro", case_text=OTHER)
+
+
+def test_a_finished_run_is_extended_by_a_restart_with_a_later_stop(tmp_path, capsys):
+    """``granhydro run --restart DIR stop.scaled_time=10`` continues a run that stopped at s = 5 (the [stop] table is
+    not part of the case's identity); the folder's case.toml then records the new stop; another change is refused."""
+    from granhydro.cli import main
+
+    assert case_hash("[stop]\nscaled_time = 5.0\n[material]\nalpha = 0.9\n") == case_hash("[material]\nalpha = 0.9\n")
+    out = tmp_path / "run"
+    assert main(["run", "shear_mode_1d.toml", "--out", str(out), "--no-progress", "stop.scaled_time=5"]) == 0
+    rows5 = (out / "diagnostics.csv").read_text().strip().splitlines()
+    assert main(["run", "--restart", str(out), "stop.scaled_time=10", "--no-progress"]) == 0
+    rows10 = (out / "diagnostics.csv").read_text().strip().splitlines()
+    assert rows10[: len(rows5)] == rows5 and len(rows10) > len(rows5)  # appended, the first part kept
+    assert "scaled_time = 10.0" in (out / "case.toml").read_text()
+    capsys.readouterr()
+    assert main(["run", "--restart", str(out), "material.alpha=0.8", "--no-progress"]) == 2
+    assert "different case" in capsys.readouterr().err

@@ -124,7 +124,7 @@ def test_sweep_takes_packaged_case_names_and_misspelt_keys_get_the_closest(tmp_p
 def test_restart_takes_the_folder_in_either_form(tmp_path, capsys):
     out = tmp_path / "o"
     assert main(["run", *TINY, "--out", str(out)]) == 0
-    assert main(["run", "--restart", str(out), "stop.max_steps=2", "--no-progress"]) == 2  # another case: refused
+    assert main(["run", "--restart", str(out), "material.alpha=0.8", "--no-progress"]) == 2  # another case: refused
     assert "different case" in capsys.readouterr().err
     assert main(["run", "--restart", str(out), "--out", str(tmp_path / "x"), "--no-progress"]) == 2
     assert "differs from --restart" in capsys.readouterr().err

@@ -110,11 +110,15 @@ def _version() -> str:
 def case_hash(case_text: str) -> str:
     """sha256 (hex) of the resolved case's content, the identity of a run's case: the TOML parsed and written as
     canonical JSON, so that comments (the unit notes of the resolved ``case.toml``, a header) and layout are not
-    part of it and a documentation change does not strand a run's checkpoints.  Text that is not TOML: its bytes."""
+    part of it and a documentation change does not strand a run's checkpoints; without its ``[stop]`` table, so
+    that ``--restart DIR stop.scaled_time=...`` continues a finished run further.  Text that is not TOML: its
+    bytes."""
     import tomllib
 
     try:
-        blob = json.dumps(tomllib.loads(case_text), sort_keys=True, default=str)
+        data = tomllib.loads(case_text)
+        data.pop("stop", None)  # when to stop is not what is run: a restart may extend a finished run
+        blob = json.dumps(data, sort_keys=True, default=str)
     except tomllib.TOMLDecodeError:
         blob = case_text
     return hashlib.sha256(blob.encode("utf-8")).hexdigest()
@@ -126,11 +130,13 @@ def case_hashes(case_text: str) -> tuple[str, str]:
     return case_hash(case_text), hashlib.sha256(case_text.encode("utf-8")).hexdigest()
 
 
-def _accepted_hashes(outdir: Path, stored: str | None, case_text: str) -> tuple[str, ...] | None:
-    """The identities under which the run in ``outdir`` (``stored``: its run.json hash) is a run of ``case_text``,
-    or ``None`` when it is not: :func:`case_hashes`, or, for a run of the raw-text identity whose wording has changed
-    since, its stored ``case.toml`` when that text is the one it was hashed from and has the same content."""
-    hs = case_hashes(case_text)
+def _accepted_hashes(outdir: Path, info: Mapping[str, Any], case_text: str) -> tuple[str, ...] | None:
+    """The identities under which the run in ``outdir`` (``info``: its run.json) is a run of ``case_text``, or
+    ``None`` when it is not: :func:`case_hashes`, or, for a run of the raw-text identity whose wording has changed
+    since, its stored ``case.toml`` when that text is the one it was hashed from and has the same content.  A run
+    moved to the new identity on a restart keeps its old one (``case_sha256_before``) for its older checkpoints."""
+    stored = info.get("case_sha256")
+    hs = case_hashes(case_text) + tuple(h for h in (info.get("case_sha256_before"),) if h)
     if stored is None or stored in hs:
         return hs + ((stored,) if stored is not None and stored not in hs else ())
     copy = outdir / CASE_COPY
@@ -366,11 +372,17 @@ def prepare_outdir(
         if restart:
             if info.get("code") not in (None, code):
                 raise OutdirInUse(f"{outdir} holds a {info.get('code')!r} run, not a {code!r} run; cannot restart it")
-            if _accepted_hashes(outdir, info.get("case_sha256"), case_text) is None:
+            if _accepted_hashes(outdir, info, case_text) is None:
                 raise OutdirInUse(
                     f"{outdir} holds a run of a different case (case sha256 {info['case_sha256'][:12]}..., "
                     f"this case {h[:12]}...); cannot restart it"
                 )
+            copy = outdir / CASE_COPY
+            if not copy.exists() or copy.read_text(encoding="utf-8") != case_text:
+                if info.get("case_sha256") not in (None, h):  # a raw-text identity: moved to the content one
+                    info = {**info, "case_sha256": h, "case_sha256_before": info["case_sha256"]}
+                    atomic_write_text(outdir / RUN_INFO, json.dumps(info, indent=2, sort_keys=True) + "\n")
+                atomic_write_text(copy, case_text)  # the same run, its stop (or wording) of now: what a later restart reads
             return outdir
         if not force:
             what = f"a {info.get('code', 'previous')} run" + (
@@ -414,7 +426,7 @@ def load_restart(
     if case_text is None and (outdir / CASE_COPY).exists():
         case_text = (outdir / CASE_COPY).read_text(encoding="utf-8")
     if case_text is not None:
-        hs = _accepted_hashes(outdir, expect, case_text)
+        hs = _accepted_hashes(outdir, info, case_text)
         if hs is None:
             raise CheckpointError(
                 f"--restart {outdir}: the folder holds a run of a different case (case sha256 {expect[:12]}..., "

@@ -144,8 +144,9 @@ class Material:
         try:
             cl = get_closure(self.closure, None if math.isnan(self.phi_max) else self.phi_max)
             cl.check_phi(self.phi, "material.phi")
-        except ValueError as exc:  # the closure names its own field: here it is the scene's key
-            raise SceneError(f"material: {exc}".replace("material: closure.phi_max", "material.phi_max")) from None
+        except ValueError as exc:  # the closure names its own field (closure.phi_max) or ours: the scene's key
+            text = str(exc).replace("closure.phi_max", "material.phi_max")
+            raise SceneError(text if text.startswith("material.") else f"material: {text}") from None
         object.__setattr__(self, "phi_max", float(cl.phi_max))  # resolved: nan -> the closure's default
         try:
             ts = get_transport(self.transport)

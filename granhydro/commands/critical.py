@@ -58,14 +58,14 @@ def run(args) -> int:
     print(f"HCS at alpha = {lin.alpha:g}, phi = {lin.phi:g}, closure {lin.closure.name}, transport {lin.transport.name}")
     print(f"  units: {UNITS}")
     print(f"  l = {lin.l:.6g} sigma, zeta* = {lin.zeta_star:.6g}")
-    print(f"  shear:        k_perp = {lin.k_perp:.6g} / l   L_perp = {lin.L_perp_sigma:.6g} sigma = {lin.L_perp:.6g} l")
+    print(f"  shear:        k_perp = {lin.k_perp + 0.0:.6g} / l   L_perp = {lin.L_perp_sigma:.6g} sigma = {lin.L_perp:.6g} l")
     if math.isinf(lin.k_par):
         print(
             "  longitudinal: no finite k_par: the Navier-Stokes operator stays unstable as k -> inf "
             f"(rate -> {lin.large_k_rate:.4g} nu_H), a breakdown of hydrodynamics at this dissipation"
         )
     else:
-        print(f"  longitudinal: k_par  = {lin.k_par:.6g} / l   L_par  = {lin.L_par_sigma:.6g} sigma = {lin.L_par:.6g} l")
+        print(f"  longitudinal: k_par  = {lin.k_par + 0.0:.6g} / l   L_par  = {lin.L_par_sigma:.6g} sigma = {lin.L_par:.6g} l")
     if box is not None:
         what = []
         if box["shear_unstable"]:

@@ -785,4 +785,10 @@ class SceneDSMC:
         out.update(compiled_meta(self.kernel.value))
         if self.walls is not None:
             out.update(self.walls.meta())
+        else:  # a seeded mode: its linear-theory rate, as the hydro's header has it (granhydro plot draws it)
+            from .rates import linear_rate
+
+            rate = linear_rate(self.scene)
+            if math.isfinite(rate):
+                out.update(mode_growth_rate=rate, mode_growth_rate_source="granhydro.stability.LinearHCS")
         return out

@@ -303,3 +303,24 @@ subcells = 3
     nu = float(collision_frequency(n, 1.0)) / (5 * 1.016 / 4)
     lam_E = -enskog_shear_viscosity(phi) * nu * kl ** 2 / (2 * n)
     assert abs(fit.rate - lam_E) <= max(0.05 * abs(lam_E), 4 * fit.stderr), (fit, lam_E)
+
+
+def test_a_seeded_dsmc_run_records_the_linear_rate_for_its_plot(tmp_path):
+    """The DSMC's diagnostics header carries the seeded mode's linear-theory rate, as the hydro's does, so that
+    ``granhydro plot`` draws it beside the measured amplitude (no 'linear theory not drawn' note)."""
+    import subprocess
+    import sys
+
+    from dsmc.cli import main
+    from dsmc.rates import linear_rate
+    from granhydro.output.table import read_csv
+    from granhydro.scene import load_scene
+
+    out = tmp_path / "d"
+    assert main(["run", "shear_mode_1d.toml", "--out", str(out), "--no-progress", "dsmc.particles=2000",
+                 "stop.scaled_time=1"]) == 0
+    _, meta = read_csv(out / "diagnostics.csv")
+    assert float(meta["mode_growth_rate"]) == pytest.approx(linear_rate(load_scene("shear_mode_1d.toml")), rel=1e-12)
+    r = subprocess.run([sys.executable, "-m", "granhydro.cli", "plot", str(out)], capture_output=True, text=True,
+                       env={**__import__("os").environ, "MPLBACKEND": "Agg"})
+    assert r.returncode == 0 and "linear theory not drawn" not in r.stdout + r.stderr, r.stdout + r.stderr

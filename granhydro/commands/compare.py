@@ -128,11 +128,14 @@ def run(args) -> int:
     table = {"quantity": [], "linear_theory": [], "hydro": [], "dsmc": [], "dsmc_stderr": []}
     lines = []
     has_mode = "mode_real" in D
+    mode_err = "no mode"
     if has_mode:
         lam_h = hydro_rate(H["scaled_time"], H["mode_amplitude"])
         try:
             fit = fit_mode_rate(D["scaled_time"][0], D["mode_real"], dsum["particles"], D["theta_mean"])
             lam_d, lam_de = fit.rate, fit.stderr
+            mode_err = ("jackknife over replicas" if fit.error_kind == "jackknife" else
+                        f"the fit's own error ({R} replica{'s' if R > 1 else ''}: no jackknife)")
         except ValueError as exc:
             lam_d = lam_de = float("nan")
             lines.append(f"dsmc: no rate ({exc})")
@@ -168,7 +171,8 @@ def run(args) -> int:
 
     meta = run_metadata(sim.alpha, scene.material.phi, sim.closure, T0=sim.T_ref, transport=sim.transport, replicas=R,
                         particles=dsum["particles"], scheme=dsum["scheme"],
-                        rates="per unit scaled time s (1/nu_H); dsmc_stderr: jackknife over replicas")
+                        rates=f"per unit scaled time s (1/nu_H); dsmc_stderr: mode rate: {mode_err}; d ln T/ds: "
+                              f"standard error over replicas (nan from 1 replica)")
     write_csv(out / "compare.csv", table, meta)
     _plots(out, scene, sim, H, D, mean_err, lam_th, dsum, has_mode, K=K)
     print(f"granhydro compare: hydro {hsum['steps']} steps ({hsum['wall_time_s']:.1f} s), dsmc {dsum['steps']} steps x "

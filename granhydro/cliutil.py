@@ -126,8 +126,10 @@ def reparse_case_items(args: argparse.Namespace, prog: str, add_options) -> list
     rest.add_argument("items", nargs="*")
     more = rest.parse_intermixed_args(args.items)
     for k, v in vars(more).items():
-        if k != "items":
-            setattr(args, k, v)
+        if k == "items":
+            continue
+        before = getattr(args, k, None)
+        setattr(args, k, before + v if isinstance(v, list) and isinstance(before, list) else v)  # append options add up
     return list(more.items)
 
 

@@ -203,3 +203,20 @@ def test_solver_sweep_rejects_a_bad_scene_value_before_any_work(tmp_path, capsys
     err = capsys.readouterr().err
     assert "case material.alpha=1.5: material.alpha = 1.5 is outside the valid range" in err
     assert not out.exists()
+
+
+def test_fixed_overrides_after_the_case_apply_to_every_case(case, tmp_path, capsys):
+    """``granhydro sweep CASE --vary alpha=... box.L=60``: the override (after the case, among the options, as in the
+    other commands) is in every resolved case; --vary given before and after the case add up."""
+    out = tmp_path / "out"
+    argv = ["sweep", "--vary", "alpha=0.5,0.7", str(case), "box.L=60", "--vary", "phi=0.05", "--workers", "0",
+            "--out", str(out), "--runner", "linear", "--no-plot"]
+    assert main(argv) == 0
+    cases = sorted(out.glob("*/case.toml"))
+    assert len(cases) == 2
+    for p in cases:
+        c = tomllib.loads(p.read_text())
+        assert c["box"]["L"] == 60 and c["material"]["phi"] == 0.05 and c["material"]["alpha"] in (0.5, 0.7)
+    capsys.readouterr()
+    assert main(["sweep", str(case), "--vary", "alpha=0.5", "nodot", "--out", str(tmp_path / "b"), "--workers", "0"]) == 2
+    assert "not an override" in capsys.readouterr().err

@@ -1,28 +1,17 @@
 """``granhydro sweep``: every combination of ``--vary`` parameters as its own case, on Dask."""
 from __future__ import annotations
 
+import argparse
 import sys
 from pathlib import Path
 
 
-def add_parser(sub):
+def _options(p) -> None:
     from ..sweep.replicas import add_distributed_options
     from ..sweep.runners import DEFAULT_RUNNER, RUNNERS
 
-    p = sub.add_parser(
-        "sweep",
-        help="run a case for every combination of --vary parameters (local or remote Dask cluster)",
-        description=(
-            "Run CASE.toml for every combination of the --vary parameters, each as its own case "
-            "(folder OUT/<name>/ with its resolved case.toml; DONE.json written last), then write "
-            "OUT/summary.csv and OUT/summary.png of the measured quantities beside the linear theory. "
-            "A failed case is reported and the sweep goes on; a rerun skips complete cases and redoes "
-            "failed or partial ones. See docs/sweeps.md."
-        ),
-    )
-    p.add_argument("case", metavar="CASE.toml", help="the base case file (or a packaged case name, e.g. cluster_2d.toml)")
     p.add_argument(
-        "--vary", action="append", default=[], metavar="NAME=SPEC", required=True,
+        "--vary", action="append", default=[], metavar="NAME=SPEC",
         help="a varied parameter: NAME=START:STOP:N (N values, both ends included) or NAME=V1,V2,...; "
         "NAME may be dotted (material.alpha); repeat for a Cartesian product",
     )
@@ -35,6 +24,24 @@ def add_parser(sub):
     p.add_argument("--dry-run", action="store_true", help="list the cases and their state, run nothing")
     p.add_argument("--no-plot", action="store_true", help="write summary.csv only")
     add_distributed_options(p, replicas=False)
+
+
+def add_parser(sub):
+    p = sub.add_parser(
+        "sweep",
+        help="run a case for every combination of --vary parameters (local or remote Dask cluster)",
+        description=(
+            "Run CASE.toml for every combination of the --vary parameters, each as its own case "
+            "(folder OUT/<name>/ with its resolved case.toml; DONE.json written last), then write "
+            "OUT/summary.csv and OUT/summary.png of the measured quantities beside the linear theory. "
+            "A failed case is reported and the sweep goes on; a rerun skips complete cases and redoes "
+            "failed or partial ones. See docs/sweeps.md."
+        ),
+    )
+    p.add_argument("items", nargs=argparse.REMAINDER, metavar="CASE.toml [section.key=value ...]",
+                   help="the base case file (or a packaged case name, e.g. cluster_2d.toml), then fixed overrides "
+                   "applied to every case (options may come before or after them)")
+    _options(p)
     p.set_defaults(func=run)
     return p
 
@@ -67,7 +74,29 @@ def run(args) -> int:
     from ..sweep.spec import parse_vary
     from ..sweep.tasks import case_status
 
-    text, stem = case_source(args.case)
+    from ..cliutil import reparse_case_items, split_case_items
+
+    case, overrides = split_case_items(reparse_case_items(args, "granhydro sweep", _options))
+    if case is None:
+        raise UsageError("granhydro sweep needs a case file (CASE.toml, or a packaged case name)")
+    if not args.vary:
+        raise UsageError("--vary NAME=SPEC is required (at least one varied parameter)")
+    text, stem = case_source(case)
+    if overrides:  # the fixed overrides, on the base case (each varied case then starts from it)
+        import tomllib
+
+        from ..sweep.spec import apply_overrides, dump_case, resolve_key
+
+        base = tomllib.loads(text)
+        fixed = {}
+        for item in overrides:
+            key, _, value = item.partition("=")
+            try:
+                parsed = tomllib.loads(f"v = {value.strip()}")["v"]
+            except tomllib.TOMLDecodeError:
+                parsed = value.strip()  # a bare word: a string, as in the other commands
+            fixed[resolve_key(base, key.strip())] = parsed
+        text = dump_case(apply_overrides(base, fixed))
     specs = [parse_vary(s) for s in args.vary]
     out = Path(args.out) if args.out else Path(f"sweep_{stem}")
     get_runner(args.runner)

@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import math
 import os
+import sys
 from pathlib import Path
 
 from ..cliutil import UsageError
@@ -101,7 +102,7 @@ def build_plotter(vtr: Path, field: str, size=(1000, 800), title: str | None = N
     plotter.add_ruler([x0, above, z1], [x0 + bar, above, z1], title=f"scale: {bar:g} sigma", show_labels=False,
                       label_color="black", tick_color="black")
     if title:
-        plotter.add_text(title, font_size=10, color="black")
+        plotter.add_text(title, position="upper_edge", font_size=10, color="black")  # centred: not clipped at the left
     if flat:
         plotter.view_xy()
     else:
@@ -144,5 +145,8 @@ def run(args) -> int:
     title = (f"{args.field}   step {entry.step}   t = {entry.time:.6g} sigma (m/eps)^1/2   "
              f"scaled time s = {entry.scaled_time:.6g} (1/nu_H)")
     render(vtr, args.field, png, size, title)
+    if args.time != "last":  # the nearest snapshot: say which one it was
+        print(f"granhydro render: the snapshot nearest to {'s' if args.scaled else 't'} = {args.time}: step {entry.step}, "
+              f"t = {entry.time:.6g}, s = {entry.scaled_time:.6g}", file=sys.stderr)
     print(png)
     return 0

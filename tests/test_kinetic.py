@@ -310,3 +310,13 @@ def test_kinetic_level_refuses_another_transport_set(tmp_path, capsys):
     assert main(["run", "heat_mode_1d.toml", *K, "material.transport=enskog", "--out", str(out), "--no-progress"]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "material.transport" in err[0] and not out.exists()
+
+
+def test_a_homogeneous_physical_kinetic_scene_needs_a_finite_collision_dt(tmp_path, capsys):
+    """No streaming and no velocity-space term: collision_dt is its only step limit, so inf is refused up front,
+    naming the key (it failed mid-way with 'min() arg is an empty sequence')."""
+    out = tmp_path / "o"
+    assert main(["run", "hcs.toml", "model.level=kinetic", "kinetic.collision_dt=inf", "stop.scaled_time=2",
+                 "--out", str(out), "--no-progress"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "kinetic.collision_dt = inf" in err[0] and not out.exists()

@@ -66,6 +66,10 @@ def plan(scene: Scene) -> tuple[Reduction, tuple[int, ...]]:
                              "(the kinetic level has no Gaussian thermostat; the inelastic gas reaches its own steady state)")
         return Reduction.PLANE, (0, 1)
     if d == 0:
+        if scene.numerics.variables is Variables.PHYSICAL and not math.isfinite(kinetic_settings(scene).collision_dt):
+            raise SceneError("kinetic.collision_dt = inf is outside the valid range of a homogeneous kinetic scene in "
+                             "physical variables: 0 < collision_dt < inf (there is no streaming and no velocity-space "
+                             "term, so collision_dt is the only step limit)")
         return Reduction.CHU, (0,)
     if ini.kind is InitialKind.SHEAR:
         return Reduction.PLANE, (0, AXES.index(ini.component))

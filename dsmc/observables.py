@@ -97,6 +97,8 @@ def make_snapshot(sim, scaled: dict, err: dict, steps: int, replicas: int, step:
             cd[key] = a
     meta = sim.meta()
     meta.update(step=step, time=time, scaled_time=s, T_H=T_H, window_steps=steps, window_replicas=replicas,
-                stderr="across replicas" if replicas > 1 else f"over {sim.cfg.blocks} sub-blocks of the window")
+                stderr="across replicas" if replicas > 1 else (
+                    f"over {sim.cfg.blocks} sub-blocks of the window, treated as independent: a LOWER BOUND (at the "
+                    f"defaults 0.24-0.5x the true error, docs/accuracy.md); error bars need replicas (--replicas >= 3)"))
     return Snapshot(step=step, time=time, scaled_time=s, collisions_per_particle=cpp,
                     lengths=sim.out_grid.lengths, shape=sim.out_grid.shape, cell_data=cd, field_data=meta)

@@ -133,6 +133,9 @@ def run(args) -> int:
     line = mode_rate_line(scene, summary)
     if line:
         print(line)
+    if int(summary["replicas"]) == 1:
+        print("dsmc run: note: with 1 replica the fields' *_stderr are block errors over one window, a lower bound "
+              "(0.24-0.5x the true error at the defaults, docs/accuracy.md); --replicas >= 3 gives error bars")
     return 0
 
 

@@ -17,8 +17,9 @@ theta_a)/dx_a^2``) is evaluated on the grid wave numbers along one axis and alon
 Each eigenvalue ``lambda`` gives ``z = dt lambda`` and the scheme's amplification ``G(z)``
 (``1 + z``, ``1 + z + z^2/2``, ``1 + z + z^2/2 + z^3/6``).  The choice is refused if a mode grows
 numerically, ``(ln|G(z)| - max(Re z, 0)) / dt > SPURIOUS_RATE`` (in units of ``nu_H``): growth the
-equations do not have.  The Rhie-Chow damping and the MUSCL limiter's damping at fronts are left
-out (the estimate is on the unstable side).
+equations do not have.  The MUSCL limiter's damping at fronts is left
+out; the Rhie-Chow correction is in (it is what keeps the density checkerboard damped, and at the largest
+steps it can also push that damping out of the scheme's stability region: docs/accuracy.md).
 """
 from __future__ import annotations
 
@@ -76,6 +77,16 @@ def spectrum(sim, ntheta: int = 129) -> np.ndarray:
         if sim.model.convection == "upwind":
             damp = -0.5 * (c + u_max) * np.sum(dx * (2.0 - 2.0 * np.cos(th)) / dx**2, axis=1)
         M = lin.longitudinal_symbol(s1, s2)  # granhydro.stability's operator with the stencils' symbols
+        beta = float(getattr(sim.model, "rhie_chow", 0.0))
+        if beta > 0.0:  # the Rhie-Chow mass-flux correction (docs/numerics.md): d rho/ds += 4 beta (v0/c) S4 Pi.x
+            # its face bracket has the symbol -(E - 1)^3 / (4 E dx), the divergence (E - 1) / (E dx), so the density
+            # row gains 4 beta sum_a sin^4(theta_a / 2) / dx_a / c times the momentum row's pressure coefficients Pi
+            # (variables rho, w, theta: dw/ds = i k (L1[1, 0] rho + L1[1, 2] theta) + ...): a grid-scale damping of
+            # the pressure, O((k dx)^3) for smooth fields
+            L1 = lin._L[1]
+            S4 = np.sum(np.sin(0.5 * th) ** 4 / dx, axis=1)
+            M[:, 0, 0] += 4.0 * beta * S4 / c * L1[1, 0]
+            M[:, 0, 2] += 4.0 * beta * S4 / c * L1[1, 2]
         for i in range(3):
             M[:, i, i] += shift + damp
         lams.append(np.linalg.eigvals(M).reshape(-1))

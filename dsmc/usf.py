@@ -43,7 +43,7 @@ from granhydro.closures import check_alpha, collision_frequency, get_closure, n_
 __all__ = ["USFConfig", "USFRun", "SERIES", "summarize"]
 
 #: Columns of the per-step series (physical code units unless reduced: ``*_star``).
-SERIES = ("time", "s", "T", "a_star", "Pk_xx", "Pk_yy", "Pk_zz", "Pk_xy", "Pc_xx", "Pc_yy", "Pc_zz", "Pc_xy",
+SERIES = ("time", "scaled_time", "T", "a_star", "Pk_xx", "Pk_yy", "Pk_zz", "Pk_xy", "Pc_xx", "Pc_yy", "Pc_zz", "Pc_xy",
           "P_xx_star", "P_yy_star", "P_zz_star", "P_xy_star", "collisions", "energy_lost")
 
 _kernel = None
@@ -312,7 +312,7 @@ def summarize(run: USFRun, s_start: float) -> dict:
 
     cfg = run.config
     ser = run.series()
-    keep = ser["s"] >= s_start
+    keep = ser["scaled_time"] >= s_start
     if keep.sum() < 64:
         raise ValueError(f"s_start = {s_start!r} leaves {int(keep.sum())} samples; the valid range keeps at least 64 "
                          f"(run to s_end = {cfg.s_end})")

@@ -60,7 +60,8 @@ def test_step_rule_uses_the_stability_operator(transport, monkeypatch):
     """steprule.spectrum gets its matrix from LinearHCS.longitudinal_symbol/shear_symbol: doubling them doubles it."""
     from granhydro.solver import steprule
 
-    scene = load_scene("cluster_2d.toml", ["domain.cells=16", f"material.transport={transport}"])
+    # rhie_chow = 0: its term is added beside the symbol (tests/test_steprule_rhie_chow.py checks it)
+    scene = load_scene("cluster_2d.toml", ["domain.cells=16", f"material.transport={transport}", "numerics.rhie_chow=0"])
     sim = Simulation(scene)  # HCS initial state: U = 0 (no convective shift), central convection (no damping)
     sim.Q[1:-1] = 0.0
     base = steprule.spectrum(sim)

@@ -270,7 +270,7 @@ def test_driven_usf_scene_runs_at_the_kinetic_level(tmp_path):
     y = moment_odes(0.9, 0.01, "boltzmann", 0.2, 4.0).y[:, -1]
     nT = y[:3].sum() / 3.0
     assert cols["scaled_time"][-1] == pytest.approx(4.0)
-    for name, ref in zip(("Pxx_nT", "Pyy_nT", "Pzz_nT", "Pxy_nT"), y / nT):
+    for name, ref in zip(("P_xx_star", "P_yy_star", "P_zz_star", "P_xy_star"), y / nT):
         assert cols[name][-1] == pytest.approx(ref, rel=1e-4), name
     assert main(["run", "usf_dilute.toml", *K, "drive.thermostat=true", "--out", str(tmp_path / "t")]) == 2
 

@@ -62,7 +62,7 @@ def config_from_scene(scene):
 
 def run(args: argparse.Namespace) -> int:
     from granhydro.cliutil import reparse_case_items, split_case_items
-    from granhydro.output import prepare_outdir
+    from granhydro.output import prepare_outdir, run_metadata, write_csv
     from granhydro.output.atomic import atomic_write_text
     from granhydro.scene import load_scene, scene_to_toml
 
@@ -86,11 +86,12 @@ def run(args: argparse.Namespace) -> int:
         sim.run()
     finally:  # keep what was run, also on Ctrl-C
         ser = sim.series()
-        lines = [",".join(SERIES)]
-        n = len(ser["s"])
-        for i in range(n):
-            lines.append(",".join(f"{ser[k][i]:.10g}" for k in SERIES))
-        atomic_write_text(out / "usf_series.csv", "# dsmc usf: " + json.dumps(cfg.as_meta()) + "\n" + "\n".join(lines) + "\n")
+        m = scene.material
+        meta = run_metadata(m.alpha, m.phi, m.closure_obj, T0=m.T0, transport=m.transport_obj, hcs_cooling=False,
+                            code_run="dsmc usf", scene="uniform_shear")
+        meta.update(cfg.as_meta())  # the run's own settings and units (a*, P* reduced with its nu)
+        meta["time_unit"] = "time: physical t (code units); scaled_time: s = nu(n, T0) t"
+        write_csv(out / "usf_series.csv", {k: ser[k] for k in SERIES}, meta)  # the '# key = value' header of every CSV
     summary = summarize(sim, s_start)
     summary["theory"] = theory_rows(cfg)
     atomic_write_text(out / "usf_summary.json", json.dumps(summary, indent=1, default=float) + "\n")
@@ -125,9 +126,9 @@ def plot(ser, summary, path) -> None:
     from granhydro.output.atomic import atomic_path
 
     fig, ax = plt.subplots(1, 2, figsize=(9, 3.5))
-    ax[0].plot(ser["s"], ser["a_star"], lw=0.8, label="DSMC")
-    ax[1].plot(ser["s"], ser["P_xx_star"] - ser["P_yy_star"], lw=0.5, label="N1* DSMC")
-    ax[1].plot(ser["s"], -ser["P_xy_star"], lw=0.5, label="-P*_xy DSMC")
+    ax[0].plot(ser["scaled_time"], ser["a_star"], lw=0.8, label="DSMC")
+    ax[1].plot(ser["scaled_time"], ser["P_xx_star"] - ser["P_yy_star"], lw=0.5, label="N1* DSMC")
+    ax[1].plot(ser["scaled_time"], -ser["P_xy_star"], lw=0.5, label="-P*_xy DSMC")
     for row, ls in zip(summary["theory"], (":", "--")):
         ax[0].axhline(row["a_star"], color="k", ls=ls, lw=0.8, label=f"{row['level']} steady")
         ax[1].axhline(row["N1"], color="C0", ls=ls, lw=0.8)

@@ -67,7 +67,7 @@ def dsmc_levels(cfg, replicas: int, s_start: float, grid: np.ndarray, progress=N
         run.run()
         sums.append(summarize(run, s_start))
         ser = run.series()
-        s = np.concatenate([[0.0], ser["s"]])
+        s = np.concatenate([[0.0], ser["scaled_time"]])
         Ts.append(np.interp(grid, s, np.concatenate([[1.0], ser["T"] / cfg.T0])))
         As.append(np.interp(grid, s, np.concatenate([[cfg.shear_rate], ser["a_star"]])))
         if progress is not None:
@@ -140,8 +140,7 @@ def run_usf_compare(scene, args) -> int:
             ksim = KineticSimulation(scene)
             ksim.run(out=out / "kinetic", progress=progress, force=True)
             K = {k: np.asarray(v, float) for k, v in ksim.history_columns().items()}
-            Pk = {q: float(K[f"{c}_nT"][-1]) for q, c in (("P_xx_star", "Pxx"), ("P_yy_star", "Pyy"),
-                                                           ("P_zz_star", "Pzz"), ("P_xy_star", "Pxy"))}
+            Pk = {q: float(K[q][-1]) for q in ("P_xx_star", "P_yy_star", "P_zz_star", "P_xy_star")}
             a_k = float(K["a_star"][-1])
             cols["kinetic_dvm"] = {"a_star": a_k, "T_over_T0": float(K["mean_T"][-1] / m.T0), **Pk,
                                    "eta_star": -Pk["P_xy_star"] / a_k, "N1": Pk["P_xx_star"] - Pk["P_yy_star"],

@@ -308,8 +308,8 @@ class KineticSimulation:
             P = G.pressure_tensor(self.F, u)
             nT = 0.5 * rho[0] * theta[0]  # in n_ref m v0_ref^2
             row.update(a_star=float(self.drive.shear_rate / self.model.nu_hat(rho, theta)[0]),
-                       Pxx_nT=float(P[0, 0][0] / nT), Pyy_nT=float(P[1, 1][0] / nT),
-                       Pzz_nT=float(G._sum(self.F[1])[0] / nT), Pxy_nT=float(P[0, 1][0] / nT))
+                       P_xx_star=float(P[0, 0][0] / nT), P_yy_star=float(P[1, 1][0] / nT),
+                       P_zz_star=float(G._sum(self.F[1])[0] / nT), P_xy_star=float(P[0, 1][0] / nT))
         return row
 
     def metadata(self) -> dict:

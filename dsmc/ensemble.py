@@ -188,6 +188,7 @@ def run_scene(scene: Scene, out: str | Path | None, *, force: bool = False, prog
         "scheme": meta_sim.scheme.value,
         "kernel": meta_sim.kernel.value,
         "steps": results[0]["steps"],
+        "steps_run": results[0].get("steps_run", results[0]["steps"]),
         "reason": results[0]["reason"],
         "scaled_time": results[0]["scaled_time"],
         "wall_time_s": float(sum(r["wall_time_s"] for r in results)),

@@ -211,7 +211,7 @@ def run_replica(sim: SceneDSMC, out: Path | None, *, vtk: bool, restart_meta: di
     sampling = WindowSampling(sim, collector, interval, st.scaled_time, window, expected)
     loop = RunLoop(sim, Stops.from_scene(scene), output=output, updaters=[sampling], rows_every=o.diagnostics_every,
                    rows=rows, progress=progress, desc=desc, stop_file=stop_file)
-    collisions0 = sim.collisions  # a restart counts only this run's collisions and wall time
+    collisions0, steps0 = sim.collisions, sim.step_count  # a restart counts only this run's collisions, steps, time
     res = loop.run(restart_meta)
     wall = res.wall_time_s
     return {
@@ -219,6 +219,7 @@ def run_replica(sim: SceneDSMC, out: Path | None, *, vtk: bool, restart_meta: di
         "windows": collector.windows,
         "reason": res.reason,
         "steps": sim.step_count,
+        "steps_run": sim.step_count - steps0,
         "wall_time_s": wall,
         "collisions": sim.collisions - collisions0,
         "collisions_total": sim.collisions,

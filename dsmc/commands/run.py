@@ -124,8 +124,10 @@ def run(args) -> int:
         return 130
     print(
         f"dsmc run: {summary['replicas']} replica(s) x {summary['particles']} particles ({summary['scheme']}), "
-        f"{summary['kernel']} kernel, {summary['steps']} steps, {summary['collisions']} collisions "
-        f"{'since the restart ' if args.restart is not None else ''}in {summary['elapsed_s']:.1f} s "
+        f"{summary['kernel']} kernel, "
+        + (f"{summary['steps_run']} steps ({summary['steps']} in all), {summary['collisions']} collisions since the "
+           f"restart " if args.restart is not None else f"{summary['steps']} steps, {summary['collisions']} collisions ")
+        + f"in {summary['elapsed_s']:.1f} s "
         f"({summary['collisions_per_s']:.3g}/s per replica, {summary['violations']} majorant violations); stopped on "
         f"{summary['reason']} at s = {summary['scaled_time']:.4g} ({summary['collisions_per_particle']:.4g} "
         f"collisions/particle); output in {out}"

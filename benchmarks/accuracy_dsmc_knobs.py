@@ -52,35 +52,17 @@ import numpy as np
 FIG = Path(__file__).resolve().parents[1] / "docs" / "figures"
 QUICK = "--quick" in sys.argv
 
-SCENE = """
-[material]
-alpha = 1.0
-phi = {phi}
-closure = "carnahan_starling"
-[domain]
-dimension = 2
-length = {L}
-length_unit = "sigma"
-cells = {cells}
-[initial]
-kind = "hcs"
-[stop]
-scaled_time = {s_end}
-[output]
-vtk = false
-progress = false
-snapshot_interval = {interval}
-diagnostics_every = 1000
-[dsmc]
-particles = {N}
-{extra}
-"""
-
-
 def scene(phi, L, cells, N, extra="", s_end=1000.0, interval=0.0):
-    from granhydro.scene import parse_scene
+    """An elastic uniform 2D box (the packaged cluster scene's file with every key the study sets overridden);
+    ``extra``: ``[dsmc]`` lines ``key = value``."""
+    from granhydro.scene import load_scene
 
-    return parse_scene(SCENE.format(phi=phi, L=L, cells=cells, N=N, extra=extra, s_end=s_end, interval=interval))
+    over = ["material.alpha=1.0", f"material.phi={phi}", 'material.closure="carnahan_starling"', "domain.dimension=2",
+            f"domain.length={L}", 'domain.length_unit="sigma"', f"domain.cells={cells}", 'initial.kind="hcs"',
+            f"stop.scaled_time={s_end}", "stop.max_phi=0.45", "output.vtk=false", "output.progress=false",
+            f"output.snapshot_interval={interval}", "output.diagnostics_every=1000", f"dsmc.particles={N}"]
+    over += ["dsmc." + "=".join(part.strip() for part in line.split("=", 1)) for line in extra.splitlines() if line.strip()]
+    return load_scene("cluster_2d.toml", over)
 
 
 def new_sim(sc, replica):

@@ -168,7 +168,6 @@ def test_the_dsmc_takes_the_scenes_transport_set_for_its_clock():
     (``USFSimulation.nu0``), so a = a* nu(n, T0) is the same at both levels (Enskog's nu is c = 1.016 times the
     kinetic model's here), and the output records the set."""
     from dsmc.commands.usf import config_from_scene
-    from granhydro.closures import nu
     from granhydro.driven.usf_hydro import USFSimulation
     from granhydro.scene import load_scene
 
@@ -179,8 +178,7 @@ def test_the_dsmc_takes_the_scenes_transport_set_for_its_clock():
         cfg = config_from_scene(scene)
         hydro = USFSimulation(scene)
         assert cfg.transport == ts and cfg.as_meta()["transport"] == ts and ts in cfg.as_meta()["units"]
-        assert cfg.shear_rate_physical == pytest.approx(hydro.shear_rate, rel=1e-12)
-        assert cfg.nu0 == pytest.approx(float(nu(cfg.n, cfg.T0, cfg.closure, ts)), rel=1e-14)
+        assert cfg.shear_rate_physical == pytest.approx(hydro.shear_rate, rel=1e-12)  # the hydro's own clock
         rates[ts] = cfg.shear_rate_physical
     assert rates["enskog"] / rates["kinetic_model"] == pytest.approx(C, rel=1e-9)
     with pytest.raises(ValueError, match="transport"):

@@ -199,3 +199,27 @@ def test_a_finished_run_is_extended_by_a_restart_with_a_later_stop(tmp_path, cap
     capsys.readouterr()
     assert main(["run", "--restart", str(out), "material.alpha=0.8", "--no-progress"]) == 2
     assert "different case" in capsys.readouterr().err
+
+
+def test_a_legacy_run_whose_case_toml_stop_was_edited_by_hand_restarts(tmp_path):
+    """A run of the raw-text identity whose case.toml [stop] a user edited: its checkpoints' case text vouches for
+    the content, so the restart (with the edited stop) goes on; another change is still refused."""
+    import hashlib
+
+    text = "[material]\nalpha = 0.9\n[stop]\nscaled_time = 1.0\n"
+    legacy = hashlib.sha256(text.encode()).hexdigest()
+    prepare_outdir(tmp_path, code="granhydro", case_text=text)
+    info = json.loads((tmp_path / "run.json").read_text())
+    (tmp_path / "run.json").write_text(json.dumps({**info, "case_sha256": legacy}))
+    p = save_checkpoint(checkpoint_path(tmp_path, 5), {"s": np.array([5])}, _meta(5, case=text))
+    with np.load(p) as z:
+        arrays = {k: z[k] for k in z.files}
+    meta = json.loads(str(arrays.pop("__meta__")[()]))
+    with open(p, "wb") as fh:
+        np.savez(fh, **arrays, __meta__=np.array(json.dumps({**meta, "case_sha256": legacy})))
+    edited = text.replace("1.0", "2.0")
+    (tmp_path / "case.toml").write_text(edited)
+    prepare_outdir(tmp_path, code="granhydro", case_text=edited, restart=True)
+    assert load_restart(tmp_path, code="granhydro", case_text=edited)[1]["step"] == 5
+    with pytest.raises(CheckpointError, match="different case"):
+        load_restart(tmp_path, code="granhydro", case_text=edited.replace("0.9", "0.8"))

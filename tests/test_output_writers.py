@@ -252,3 +252,18 @@ def test_particle_series_writer(tmp_path):
     assert vtk_to_numpy(g.GetPointData().GetArray("velocity")).tobytes() == v.tobytes()
     assert vtk_to_numpy(g.GetFieldData().GetArray("time"))[0] == 0.1 * 4
     assert vtk_to_numpy(g.GetFieldData().GetArray("alpha"))[0] == 0.9
+
+
+def test_a_run_written_before_a_column_was_renamed_resumes_under_the_new_names(tmp_path):
+    """The kinetic level's USF pressure columns were renamed (Pxx_nT -> P_xx_star ...): a run folder written before
+    resumes, its header rewritten to the new names, its rows kept, and the new rows appended under them."""
+    p = tmp_path / "diagnostics.csv"
+    w = DiagnosticsWriter(p, Schedule(every_steps=1), meta=META)
+    for k in range(4):
+        w.update(Clock(k, float(k)), None, {"mass": 1.0, "Pxx_nT": 1.0 + k, "Pxy_nT": -0.1 * k})
+    w2 = DiagnosticsWriter(p, Schedule(every_steps=1), meta=META)
+    w2.resume(Clock(3, 3.0))
+    w2.update(Clock(4, 4.0), None, {"mass": 1.0, "P_xx_star": 5.0, "P_xy_star": -0.4})
+    cols, meta = read_csv(p)
+    assert "Pxx_nT" not in cols and cols["P_xx_star"].tolist() == [1.0, 2.0, 3.0, 4.0, 5.0]
+    assert cols["P_xy_star"][-1] == -0.4 and cols["step"].tolist() == [0, 1, 2, 3, 4] and meta["alpha"] == "0.9"

@@ -49,3 +49,19 @@ def test_the_largest_steps_are_refused_where_the_checkerboard_grows(rc, stable):
             Simulation(sc)
     Simulation(load_scene("heat_mode_1d.toml", BOX + ["numerics.cfl=0.5", "numerics.fourier=1.2",
                                                       f"numerics.rhie_chow={rc}"]))  # the CFL limit binds: it decays
+
+
+def test_an_axis_without_its_velocity_carries_no_correction():
+    """shear_mode_1d carries only u_y: the scheme has no mass flux along x, hence no Rhie-Chow term (its density
+    right-hand side is the same at rhie_chow 0 and 1), and the check does not add one: the settings rhie_chow = 0
+    accepts are accepted at 1 (this run is stable to s = 100)."""
+    knobs = ["numerics.cfl=1.5", "numerics.fourier=1.2", "numerics.collision_dt=2"]
+    lams = [steprule.spectrum(Simulation(load_scene("shear_mode_1d.toml", knobs + [f"numerics.rhie_chow={rc}"])))
+            for rc in (0.0, 1.0)]
+    np.testing.assert_array_equal(lams[0], lams[1])
+
+
+def test_the_refusal_names_a_bound_that_is_itself_stable():
+    from granhydro.solver.steprule import _round_down
+
+    assert _round_down(1.1976) == 1.19 and _round_down(0.0123456) == 0.0123 and _round_down(2.0) == 2.0

@@ -220,3 +220,6 @@ def test_fixed_overrides_after_the_case_apply_to_every_case(case, tmp_path, caps
     capsys.readouterr()
     assert main(["sweep", str(case), "--vary", "alpha=0.5", "nodot", "--out", str(tmp_path / "b"), "--workers", "0"]) == 2
     assert "not an override" in capsys.readouterr().err
+    assert main(["sweep", str(case), "--vary", "alpha=0.5", "phi=0.2", "--out", str(tmp_path / "b"), "--workers", "0"]) == 2
+    err = capsys.readouterr().err
+    assert "override 'phi=0.2' must look like section.key=value" in err and "--vary" not in err

@@ -107,7 +107,8 @@ def test_compare_heated_plates_smoke(tmp_path, capsys):
         assert "zeta_star" not in m and "t0_haff" not in m and "nu0" in m
     # a window longer than half the run: warned before the runs (the averages reach into the start-up transient),
     # and the summary's window starts at s = 0, not before
-    with pytest.warns(UserWarning, match=r"dsmc.window = 20 is more than half of stop.scaled_time = 8"):
+    with pytest.warns(UserWarning, match=r"window, 20 \(dsmc.window = 20, at most output.snapshot_interval\), is more "
+                                         r"than half of stop.scaled_time = 8"):
         rc = main(["compare", "heated_plates_1d.toml", "--particles", "2000", "--out", str(tmp_path / "w"),
                    "--no-progress", "domain.cells=8", "stop.scaled_time=8", "dsmc.window=20"])
     assert rc == 0 and "dsmc rates over s in [0, " in capsys.readouterr().out

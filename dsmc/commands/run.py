@@ -35,7 +35,7 @@ def _options(p):
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.add_argument("--restart", default=None, metavar="OUTDIR",
                    help="continue the run in OUTDIR from its latest checkpoint(s); the case is OUTDIR/case.toml "
-                   "(a case file or overrides given as well must resolve to the same case)")
+                   "(a case file or overrides given as well must resolve to the same case; stop.* may change, to run further)")
     from granhydro.sweep import add_distributed_options
 
     add_distributed_options(p, replicas=False)

@@ -74,6 +74,11 @@ def run(args: argparse.Namespace) -> int:
         raise ValueError("dsmc usf needs a case file (for example cases/usf_dilute.toml)")
     scene = load_scene(case, overrides)
     cfg = config_from_scene(scene)
+    if scene.dsmc.replicas > 1:  # read by granhydro compare only: said, not silently dropped
+        import sys
+
+        print(f"dsmc usf: note: dsmc.replicas = {scene.dsmc.replicas} is read by granhydro compare; dsmc usf runs one "
+              "replica (seed dsmc.seed)", file=sys.stderr)
     s_start = cfg.s_end / 5.0 if args.s_start is None else float(args.s_start)
     if not (0.0 <= s_start < cfg.s_end):
         raise ValueError(f"s-start = {s_start!r} is outside the valid range 0 <= s-start < stop.scaled_time = {cfg.s_end}")
@@ -114,7 +119,15 @@ def theory_rows(cfg) -> list[dict]:
 
     if cfg.alpha >= 1.0:
         return []
-    return [f(cfg.alpha, cfg.phi, cfg.closure).as_row() for f in (navier_stokes_steady, kinetic_model_steady)]
+    rows = [f(cfg.alpha, cfg.phi, cfg.closure).as_row() for f in (navier_stokes_steady, kinetic_model_steady)]
+    if cfg.transport != "kinetic_model":  # the theory is the kinetic model's: its coefficients, a* and zeta* in its nu
+        from granhydro.closures import nu
+
+        ratio = float(nu(cfg.n, cfg.T0, cfg.closure, cfg.transport) / nu(cfg.n, cfg.T0, cfg.closure))
+        for r in rows:
+            r["units"] = (f"kinetic-model coefficients; a*, zeta* in the kinetic model's nu, the run's in the "
+                          f"{cfg.transport} set's nu = {ratio:.6g} x it (a*_run = a*_theory / {ratio:.6g})")
+    return rows
 
 
 def plot(ser, summary, path) -> None:

@@ -138,6 +138,7 @@ def run(args) -> int:
                         f"the fit's own error ({R} replica{'s' if R > 1 else ''}: no jackknife)")
         except ValueError as exc:
             lam_d = lam_de = float("nan")
+            mode_err = "no fit (see the printed reason)"
             lines.append(f"dsmc: no rate ({exc})")
         table["quantity"].append("mode_rate_per_nu_H")
         table["linear_theory"].append(lam_th)

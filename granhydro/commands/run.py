@@ -64,6 +64,8 @@ def run(args) -> int:
     default_out = scene.output.dir + ("-kinetic" if kinetic else "")
     if restart == "":
         restart = default_out
+        if kinetic and not Path(default_out).exists() and _holds_kinetic_run(Path(scene.output.dir)):
+            restart = scene.output.dir  # a kinetic run written before the '-kinetic' default
     out = restart or args.out or default_out
     Integrator = integrator_class(scene)  # noqa: N806 - the scene's level and kind: same writers, same run loop
     try:
@@ -115,3 +117,14 @@ def _print_clusters(summary) -> None:
 
         for line in summary_text(summary):
             print(f"granhydro run: {line}")
+
+
+def _holds_kinetic_run(folder: Path) -> bool:
+    """Whether ``folder`` holds a granhydro run whose resolved case is at the kinetic level."""
+    import tomllib
+
+    try:
+        case = tomllib.loads((folder / "case.toml").read_text(encoding="utf-8"))
+    except (OSError, tomllib.TOMLDecodeError):
+        return False
+    return (folder / "run.json").exists() and case.get("model", {}).get("level") == "kinetic"

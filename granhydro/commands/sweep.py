@@ -91,11 +91,17 @@ def run(args) -> int:
         fixed = {}
         for item in overrides:
             key, _, value = item.partition("=")
+            key = key.strip()
+            if "." not in key:  # as granhydro run: a fixed override names its section
+                raise UsageError(f"override {item!r} must look like section.key=value (e.g. stop.scaled_time=50)")
             try:
                 parsed = tomllib.loads(f"v = {value.strip()}")["v"]
             except tomllib.TOMLDecodeError:
                 parsed = value.strip()  # a bare word: a string, as in the other commands
-            fixed[resolve_key(base, key.strip())] = parsed
+            try:
+                fixed[resolve_key(base, key)] = parsed
+            except ValueError as exc:
+                raise UsageError(f"override {item!r}: " + str(exc).replace("--vary name", "key")) from None
         text = dump_case(apply_overrides(base, fixed))
     specs = [parse_vary(s) for s in args.vary]
     out = Path(args.out) if args.out else Path(f"sweep_{stem}")

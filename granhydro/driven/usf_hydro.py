@@ -125,7 +125,9 @@ class USFSimulation(FixedClock, Simulation):
         if m.alpha < 1.0 and not self.drive.thermostat:
             for th in (navier_stokes_steady(m.alpha, m.phi, m.closure_obj), kinetic_model_steady(m.alpha, m.phi, m.closure_obj)):
                 P = th.P_star
-                rows.append({"source": f"theory: {th.level.value} steady", "a_star": th.a_star,
+                label = f"theory: {th.level.value} steady" + (  # usf_theory is the kinetic model's (its nu, its NS)
+                    "" if m.transport == "kinetic_model" else " (kinetic-model coefficients; a*, eta* in its nu)")
+                rows.append({"source": label, "a_star": th.a_star,
                              "T": th.temperature(self.shear_rate), "P_xx_star": P[0, 0], "P_yy_star": P[1, 1],
                              "P_zz_star": P[2, 2], "P_xy_star": P[0, 1], "eta_star": th.eta_star,
                              "N1_star": th.N1, "N2_star": th.N2})

@@ -139,12 +139,27 @@ def _accepted_hashes(outdir: Path, info: Mapping[str, Any], case_text: str) -> t
     hs = case_hashes(case_text) + tuple(h for h in (info.get("case_sha256_before"),) if h)
     if stored is None or stored in hs:
         return hs + ((stored,) if stored is not None and stored not in hs else ())
+    texts = []  # the texts that may be the one the raw-text identity was taken of: the folder's copy, the checkpoints'
     copy = outdir / CASE_COPY
     if copy.exists():
-        old = copy.read_text(encoding="utf-8")
+        texts.append(copy.read_text(encoding="utf-8"))
+    for _, p in reversed(list_checkpoints(outdir)[-2:]):
+        t = _checkpoint_case_text(p)
+        if t is not None:
+            texts.append(t)
+    for old in texts:
         if case_hashes(old)[1] == stored and case_hash(old) == hs[0]:
             return hs + (stored,)
     return None
+
+
+def _checkpoint_case_text(path: Path) -> str | None:
+    """The ``case_text`` of a checkpoint's meta, read without its arrays (``None`` if unreadable)."""
+    try:
+        with np.load(path, allow_pickle=False) as z:
+            return str(json.loads(str(z[_META_KEY][()])).get("case_text"))
+    except Exception:  # noqa: BLE001 - a damaged or foreign file: no evidence
+        return None
 
 
 def _hash_ok(got, expect) -> bool:

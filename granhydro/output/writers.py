@@ -385,9 +385,19 @@ class DiagnosticsWriter(Writer):
             body.append(line)
         if columns is None:
             return keep
+        if any(c in RENAMED_COLUMNS for c in columns):  # a run written before a column was renamed: the new names
+            columns = [RENAMED_COLUMNS.get(c, c) for c in columns]
+            buf = io.StringIO()
+            csv.writer(buf, lineterminator="\n").writerow(columns)
+            head[-1] = buf.getvalue()
         self.columns = columns
         atomic_write_text(self.path, "".join(head + body))
         return keep
+
+
+#: Diagnostics columns renamed since a run could have been written (old name -> new), so that such a run resumes:
+#: the kinetic level's USF pressure tensor took the names of the hydro's and the DSMC's (session 8).
+RENAMED_COLUMNS = {"Pxx_nT": "P_xx_star", "Pyy_nT": "P_yy_star", "Pzz_nT": "P_zz_star", "Pxy_nT": "P_xy_star"}
 
 
 class CheckpointWriter(Writer):

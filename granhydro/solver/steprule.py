@@ -84,7 +84,10 @@ def spectrum(sim, ntheta: int = 129) -> np.ndarray:
             # (variables rho, w, theta: dw/ds = i k (L1[1, 0] rho + L1[1, 2] theta) + ...): a grid-scale damping of
             # the pressure, O((k dx)^3) for smooth fields
             L1 = lin._L[1]
-            S4 = np.sum(np.sin(0.5 * th) ** 4 / dx, axis=1)
+            # only along the axes whose velocity the scene carries: the scheme corrects those faces' mass flux
+            # (equations.axis_fluxes has no mass flux along an axis without its velocity component)
+            carried = np.array([a in tuple(getattr(sim, "comps", range(box.dimension))) for a in range(box.dimension)])
+            S4 = np.sum(np.where(carried, np.sin(0.5 * th) ** 4 / dx, 0.0), axis=1)
             M[:, 0, 0] += 4.0 * beta * S4 / c * L1[1, 0]
             M[:, 0, 2] += 4.0 * beta * S4 / c * L1[1, 2]
         for i in range(3):
@@ -101,6 +104,14 @@ def spurious_rate(scheme: str, dt_scaled: float, lams: np.ndarray) -> float:
     with np.errstate(divide="ignore"):
         excess = np.log(np.maximum(g, 1e-300)) - np.maximum(z.real, 0.0)
     return float(np.max(excess)) / dt_scaled
+
+
+def _round_down(x: float, digits: int = 3) -> float:
+    """``x`` rounded down to ``digits`` significant digits (a bound that, printed, does not exceed the true one)."""
+    if not (x > 0 and math.isfinite(x)):
+        return x
+    scale = 10.0 ** (math.floor(math.log10(x)) - digits + 1)
+    return math.floor(x / scale) * scale
 
 
 def check_step_rule(sim) -> None:
@@ -133,12 +144,13 @@ def check_step_rule(sim) -> None:
     knob = {"cfl": "numerics.cfl", "diffusion": "numerics.fourier", "collision": "numerics.collision_dt", "dt_max": "numerics.dt_max"}[active]
     nm = sim.scene.numerics
     val = {"cfl": nm.cfl, "diffusion": nm.fourier, "collision": nm.collision_dt, "dt_max": nm.dt_max}[active]
+    ok = _round_down(val * lo)  # printed rounded down: the bound it names must itself be stable
     raise SceneError(
         f"{knob} = {val!r} with numerics.time_scheme = {scheme!r} is linearly unstable on this grid "
         f"(step dt = {dt_s:.4g}/nu_H, set by the {active} limit, grows a grid mode at {rate:.3g} nu_H); "
-        f"stable here: {knob} <= {val * lo:.3g} (dt <= {dt_s * lo:.4g}/nu_H), or numerics.time_scheme = 'ssprk3'"
+        f"stable here: {knob} <= {ok:g} (dt <= {dt_s * lo:.4g}/nu_H), or numerics.time_scheme = 'ssprk3'"
         if scheme != "ssprk3" else
         f"{knob} = {val!r} with numerics.time_scheme = {scheme!r} is linearly unstable on this grid "
         f"(step dt = {dt_s:.4g}/nu_H, set by the {active} limit, grows a grid mode at {rate:.3g} nu_H); "
-        f"stable here: {knob} <= {val * lo:.3g} (dt <= {dt_s * lo:.4g}/nu_H)"
+        f"stable here: {knob} <= {ok:g} (dt <= {dt_s * lo:.4g}/nu_H)"
     )

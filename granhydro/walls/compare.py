@@ -131,12 +131,14 @@ def compare_walls(scene, out: Path, progress: bool) -> int:
     walls = scene.walls
     jump_scene = _with_jump(scene)
     S = float(scene.stop.scaled_time)
-    if float(scene.dsmc.window) > 0.5 * S:  # said before the runs: the averages would reach back into the start
+    window = min(float(scene.dsmc.window), float(scene.output.snapshot_interval or S))  # what the averages span
+    if window > 0.5 * S:  # said before the runs: the averages would reach back into the start
         import warnings
 
-        warnings.warn(f"dsmc.window = {scene.dsmc.window:g} is more than half of stop.scaled_time = {S:g} (the packaged cases average the second "
-                      "half): the DSMC's 'steady' profile and rates average over the start-up transient as well (they are taken over "
-                      f"s in [{max(S - float(scene.dsmc.window), 0.0):g}, {S:g}]); run longer or set a shorter "
+        warnings.warn(f"the DSMC averaging window, {window:g} (dsmc.window = {scene.dsmc.window:g}, at most "
+                      f"output.snapshot_interval), is more than half of stop.scaled_time = {S:g} (the packaged cases "
+                      "average the second half): the 'steady' profile and rates average over the start-up transient as "
+                      f"well (they are taken over s in [{max(S - window, 0.0):g}, {S:g}]); run longer or set a shorter "
                       "dsmc.window for a steady state", UserWarning, stacklevel=2)
     try:
         sim = Simulation(scene)
@@ -191,7 +193,6 @@ def compare_walls(scene, out: Path, progress: bool) -> int:
             jj, _ = temperature_jump(x, P["T_hydro_jump"], np.ones_like(x), wall_x, walls.T_w)
             txt += f"; hydro with the jump condition {jj:.4g}"
         lines.append(txt)
-    window = min(float(scene.dsmc.window), float(scene.output.snapshot_interval or S))
     s_from = max(float(ds.scaled_time) - window, 0.0)  # the rows start at s = 0
     rW, eW = _rates(dsum["rows"], "wall_energy_in", s_from)
     rD, eD = _rates(dsum["rows"], "collisional_loss", s_from)

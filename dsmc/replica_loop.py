@@ -174,6 +174,13 @@ def run_replica(sim: SceneDSMC, out: Path | None, *, vtk: bool, restart_meta: di
     expected = max(1, int(round(window / sim.ds))) if window > 0 else 1
     if restart_meta is None:
         sim.sampler.reset(expected)
+        if window > 0 and cfg.blocks > expected and sim.replica == 0:  # said once, not cut down silently
+            import warnings
+
+            warnings.warn(f"dsmc.blocks = {cfg.blocks} is more than the {expected} steps of a sampling window (window "
+                          f"{window:g} in s, {sim.ds:.4g} a step): the single-replica errors use {expected} blocks of one "
+                          f"step; valid here: " + (f"blocks <= {expected}, or " if expected >= 2 else "") + "a longer dsmc.window",
+                          UserWarning, stacklevel=2)
 
     collector = WindowCollector(sched, sim.window, windows_dir, keep_errors)
     ws = [collector]

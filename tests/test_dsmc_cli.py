@@ -173,3 +173,12 @@ def test_an_option_of_zero_after_the_case_file_is_refused_not_dropped(tmp_path, 
         assert main(args + ["--out", str(out), "--no-progress"]) == 2
         assert not out.exists()
         assert "outside the valid range" in capsys.readouterr().err
+
+
+def test_more_error_blocks_than_window_steps_is_said(tmp_path, capsys):
+    from dsmc.cli import main
+
+    assert main(["run", "shear_mode_1d.toml", "--out", str(tmp_path / "o"), "--no-progress", "dsmc.particles=2000",
+                 "stop.scaled_time=0.5", "dsmc.window=0.25", "dsmc.blocks=16"]) == 0
+    err = capsys.readouterr().err
+    assert "dsmc.blocks = 16 is more than the 3 steps of a sampling window" in err and "blocks <= 3" in err

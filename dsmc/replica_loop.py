@@ -149,6 +149,13 @@ class WindowSampling(Updater):
             self.collector.fired = False
 
 
+def sampling_window(scene) -> float:
+    """The scaled-time window each snapshot averages over: ``dsmc.window``, at most ``output.snapshot_interval``
+    (when snapshots are scheduled)."""
+    window, interval = float(scene.dsmc.window), float(scene.output.snapshot_interval)
+    return min(window, interval) if interval > 0 else window
+
+
 def run_replica(sim: SceneDSMC, out: Path | None, *, vtk: bool, restart_meta: dict | None = None,
                 windows_dir: Path | None = None, keep_errors: bool = True, progress: bool = False,
                 desc: str = "dsmc", stop_file: Path | None = None) -> dict:
@@ -170,7 +177,7 @@ def run_replica(sim: SceneDSMC, out: Path | None, *, vtk: bool, restart_meta: di
     st, o, cfg = scene.stop, scene.output, sim.cfg
     interval = o.snapshot_interval
     sched = Schedule(every_scaled_time=interval) if interval > 0 else Schedule()
-    window = min(cfg.window, interval) if interval > 0 else cfg.window
+    window = sampling_window(scene)
     expected = max(1, int(round(window / sim.ds))) if window > 0 else 1
     if restart_meta is None:
         sim.sampler.reset(expected)

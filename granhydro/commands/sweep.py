@@ -85,7 +85,7 @@ def run(args) -> int:
     if overrides:  # the fixed overrides, on the base case (each varied case then starts from it)
         import tomllib
 
-        from ..sweep.spec import apply_overrides, dump_case, resolve_key
+        from ..sweep.spec import apply_overrides, dump_case, parse_value, resolve_key
 
         base = tomllib.loads(text)
         fixed = {}
@@ -94,12 +94,8 @@ def run(args) -> int:
             key = key.strip()
             if "." not in key:  # as granhydro run: a fixed override names its section
                 raise UsageError(f"override {item!r} must look like section.key=value (e.g. stop.scaled_time=50)")
-            try:
-                parsed = tomllib.loads(f"v = {value.strip()}")["v"]
-            except tomllib.TOMLDecodeError:
-                parsed = value.strip()  # a bare word: a string, as in the other commands
-            try:
-                fixed[resolve_key(base, key)] = parsed
+            try:  # a TOML value, or a bare word as a string: the --vary items' rule
+                fixed[resolve_key(base, key)] = parse_value(value)
             except ValueError as exc:
                 raise UsageError(f"override {item!r}: " + str(exc).replace("--vary name", "key")) from None
         text = dump_case(apply_overrides(base, fixed))

@@ -153,11 +153,16 @@ def _accepted_hashes(outdir: Path, info: Mapping[str, Any], case_text: str) -> t
     return None
 
 
+def _meta_of(z) -> dict[str, Any]:
+    """The meta dict of an open checkpoint ``np.load`` (stored as a JSON string in ``__meta__``)."""
+    return json.loads(str(z[_META_KEY][()]))
+
+
 def _checkpoint_case_text(path: Path) -> str | None:
     """The ``case_text`` of a checkpoint's meta, read without its arrays (``None`` if unreadable)."""
     try:
         with np.load(path, allow_pickle=False) as z:
-            return str(json.loads(str(z[_META_KEY][()])).get("case_text"))
+            return str(_meta_of(z).get("case_text"))
     except Exception:  # noqa: BLE001 - a damaged or foreign file: no evidence
         return None
 
@@ -246,7 +251,7 @@ def load_checkpoint(
         with np.load(path, allow_pickle=False) as z:
             if _META_KEY not in z.files:
                 raise CheckpointError(f"{path}: not a granhydro checkpoint (no {_META_KEY} entry)")
-            meta = json.loads(str(z[_META_KEY][()]))
+            meta = _meta_of(z)
             arrays = {k: z[k] for k in z.files if k != _META_KEY}
     except CheckpointError:
         raise

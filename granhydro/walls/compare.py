@@ -116,6 +116,7 @@ def compare_walls(scene, out: Path, progress: bool) -> int:
     """Run both levels on the wall scene, write the CSV and the PNG, print the summary (exit status)."""
     import sys
 
+    from dsmc.replica_loop import sampling_window
     from dsmc.scene_run import DSMCError, run_scene
 
     from ..cliutil import EXIT_RUN_FAILED, UsageError
@@ -131,7 +132,7 @@ def compare_walls(scene, out: Path, progress: bool) -> int:
     walls = scene.walls
     jump_scene = _with_jump(scene)
     S = float(scene.stop.scaled_time)
-    window = min(float(scene.dsmc.window), float(scene.output.snapshot_interval or S))  # what the averages span
+    window = sampling_window(scene)  # what the averages span
     if window > 0.5 * S:  # said before the runs: the averages would reach back into the start
         import warnings
 
